@@ -33,7 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_recorder import CHAINS, registry, run, session_text, spread
+from benchmarks.bench_recorder import CHAINS, registry, run, session_text, spread
 
 from exokit.cli_recording import add_recording_sinks
 from exokit.executive import CyclicExecutive

@@ -210,14 +210,21 @@ def _load(
     record: str | None = None,
     rerun: str | None = None,
     force: bool = False,
+    runs: bool = True,
     **overrides: Any,
 ):
+    """Read and build MANIFEST's session. ``runs``: whether it will run (``validate`` only
+    builds it): with the session's length, this tells the filters whether loading the
+    compiled kernels is worth it (``exokit.compiled``; the samples are the same)."""
     from exokit.cli_recording import add_recording_sinks, force_outputs, naming_options
     from exokit.manifest import load_manifest
     from exokit.session import build_session
+    from exokit import compiled
 
     with ctx.stage("manifest read"):
         m, lines, text = load_manifest(manifest)
+    length = overrides.get("duration")
+    compiled.plan_session((m.session.length() if length is None else length) if runs else 0.0)
     reg = ctx.registry()
     added = add_recording_sinks(m, record, rerun)
     ctx.option_sinks.update(added)
@@ -592,7 +599,7 @@ def validate(obj: _Context, manifest: str, as_json: bool) -> None:
     """Check MANIFEST and print its schedule table."""
     from exokit.report import rates_table, schedule_table
 
-    session = _load(obj, manifest)
+    session = _load(obj, manifest, runs=False)
     if session.world is not None:  # built to check the twins' configuration; not run
         session.world.close()
     if as_json:

@@ -17,7 +17,6 @@ import itertools
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from exokit_models.opensim_storage import read_storage
 
@@ -34,6 +33,9 @@ def heel_strikes(
 ) -> np.ndarray:
     """Times (s) of heel strike by the terminal-swing rule (see module docstring); knee
     flexion in degrees, flexion positive. A peak whose window runs past the end gives none."""
+    from scipy.signal import find_peaks  # here: scipy.signal costs ≈ 0.7-1 s CPU to import,
+    # and the sim plugin imports this module (walker) for every session, the elbow's too
+
     dt = float(np.median(np.diff(t)))
     peaks, _ = find_peaks(
         knee_flexion, height=swing_peak, distance=max(1, round(min_interval / dt))

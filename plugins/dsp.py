@@ -34,6 +34,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from exokit import compiled
 from exokit_models.sos_python import python_kernel
 from exokit_plugins.filter_design import design
 
@@ -84,6 +85,11 @@ def _signal() -> Any:  # the scipy.signal module
 
 #: Largest sections x samples-per-step run by the plain-Python recursion (see above).
 SMALL_WORK = 4
+#: ... and while the process does not want the compiled kernels (``exokit.compiled``:
+#: a session too short to win numba's ≈ 0.45 s load back, or ``EXOKIT_COMPILED=0``), up to
+#: this much (the elbow's 8th-order band-pass fed 4 samples a step is 16: ≈ 10 µs a step in
+#: Python, ≈ 1 µs compiled).
+PLAIN_WORK = 64
 
 
 def _public_kernel(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> None:
@@ -99,6 +105,8 @@ KERNEL_NAME = ""  # "numba" or "scipy.signal.sosfilt", once chosen
 def sos_kernel() -> Any:  # (sos, x, zi) -> None, in place
     """The SOS kernel for large work: numba's if numba imports, else the public sosfilt."""
     global _KERNEL, KERNEL_NAME
+    if _KERNEL is None and compiled.forbidden():  # EXOKIT_COMPILED=0: never numba
+        return _public_kernel
     if _KERNEL is None:
         try:
             from exokit_plugins.sos_kernel import sosfilt_inplace
@@ -113,10 +121,14 @@ def sos_kernel() -> Any:  # (sos, x, zi) -> None, in place
 def kernel_for(sections: int, block: int | None) -> tuple[Any, str]:
     """(kernel, name) for a filter of ``sections`` fed ``block`` samples a step (None:
     unknown): the plain-Python recursion for small work while no compiled kernel is
-    loaded, else ``sos_kernel()``."""
-    if block is not None and sections * block <= SMALL_WORK and _KERNEL is None:
-        return python_kernel, "python"
-    return sos_kernel(), KERNEL_NAME
+    loaded (up to ``PLAIN_WORK`` while the compiled kernels are not wanted), else
+    ``sos_kernel()``."""
+    if block is not None and _KERNEL is None:
+        work = sections * block
+        if work <= SMALL_WORK or (work <= PLAIN_WORK and not compiled.wanted()):
+            return python_kernel, "python"
+    kernel = sos_kernel()
+    return kernel, KERNEL_NAME if kernel is _KERNEL else "scipy.signal.sosfilt"
 
 
 def _as_block(block: np.ndarray | Sequence[float]) -> np.ndarray:

@@ -65,9 +65,14 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy import optimize, signal
 
+from exokit_models.lazy_module import lazy_module
 from exokit_models.sos_python import python_kernel
+
+# imported at first use: every sim session imports this module (exokit_sim.worlds), and
+# scipy.signal alone costs ≈ 0.7-1 s CPU to import
+signal = lazy_module("scipy.signal")
+optimize = lazy_module("scipy.optimize")
 
 __all__ = [
     "SEMGGenerator",
