@@ -34,7 +34,6 @@ import time
 from pathlib import Path
 
 from benchmarks.bench_recorder import CHAINS, registry, run, session_text, spread
-
 from exokit.cli_recording import add_recording_sinks
 from exokit.executive import CyclicExecutive
 from exokit.manifest import load_manifest, parse_manifest

@@ -216,10 +216,10 @@ def _load(
     """Read and build MANIFEST's session. ``runs``: whether it will run (``validate`` only
     builds it): with the session's length, this tells the filters whether loading the
     compiled kernels is worth it (``exokit.compiled``; the samples are the same)."""
+    from exokit import compiled
     from exokit.cli_recording import add_recording_sinks, force_outputs, naming_options
     from exokit.manifest import load_manifest
     from exokit.session import build_session
-    from exokit import compiled
 
     with ctx.stage("manifest read"):
         m, lines, text = load_manifest(manifest)
