@@ -34,7 +34,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from exokit.component import Component, P
-from exokit.errors import ManifestError
+from exokit.errors import ManifestError, SessionFault
 from exokit.signals import PortSpec
 
 __all__ = ["BlockFilter", "StreamFilter"]
@@ -129,16 +129,67 @@ class StreamFilter(Component[P]):
                 f"{self.plugin_name} {self.name!r}: {e}", path=f"components.{self.name}.params"
             ) from e
 
+    # -- open-loop replay -----------------------------------------------------------------
+    #: this filter's whole output, computed ahead by a replay (``replay_output``), or None
+    _replayed: np.ndarray | None = None
+
+    def replayable(self) -> bool:
+        """True when ``out`` is a fixed function of the sequence of samples on ``in``, so
+        a replay may compute it for the whole recorded input in one call: the filter
+        declares ``block_exact`` (its output does not depend, to the last bit, on how the
+        input is cut into blocks) and no event changes it (``on_event`` not overridden)."""
+        return (
+            bool(getattr(self.filter, "block_exact", False))
+            and type(self).on_event is Component.on_event
+        )
+
+    def replay_output(self, out: np.ndarray) -> None:
+        """Open-loop replay: ``out`` is this filter's output for the whole recorded input
+        (a :meth:`replayable` filter's, computed by a fresh ``build`` of it). Each step then
+        writes the next as many samples as it read, with the input's timestamps, instead of
+        filtering them: the same samples, one slice instead of a filter call. After a
+        re-activation (``reset()``) it filters live again."""
+        self._replayed = out
+
+    # -- lifecycle ------------------------------------------------------------------------
     def configure(self) -> None:
         self.check()
         self._read = self.inputs["in"].block_with_times
         self._write = self.outputs["out"].write_block
         self._process = self.filter.process
+        self._activations = 0
+        if self._replayed is not None:
+            self._process = _ReplayedOutput(self._replayed, self.name)
 
     def activate(self) -> None:
         self.filter.reset()
+        self._activations = getattr(self, "_activations", 0) + 1
+        if self._activations > 1:  # started afresh after a fault: the filter runs live
+            self._process = self.filter.process
 
     def step(self) -> None:
         t, x = self._read()
         if len(t):
             self._write(self._process(x), t)
+
+
+class _ReplayedOutput:
+    """Hands out a filter's precomputed output block by block (``replay_output``)."""
+
+    __slots__ = ("name", "out", "pos")
+
+    def __init__(self, out: np.ndarray, name: str) -> None:
+        self.out = out
+        self.name = name
+        self.pos = 0
+
+    def __call__(self, block: np.ndarray) -> np.ndarray:
+        a = self.pos
+        b = a + len(block)
+        if b > len(self.out):
+            raise SessionFault(
+                self.name,
+                f"read {b} input samples, but its replayed output has {len(self.out)}",
+            )
+        self.pos = b
+        return self.out[a:b]

@@ -183,6 +183,10 @@ class SosFilter(_ShapeGuard):
     kernel (``kernel_for``; ``kernel_name`` says which); every kernel gives the same numbers.
     """
 
+    #: same output to the last bit however the input is cut into blocks (a replay
+    #: may filter a whole recording in one call: ``exokit.filters.StreamFilter.replayable``)
+    block_exact: ClassVar[bool] = True
+
     def __init__(
         self, sos: np.ndarray, fs: float, init: Init = "zero", block: int | None = None
     ) -> None:
@@ -336,6 +340,10 @@ class Notch(SosFilter):
 class Rectifier:
     """Full-wave (|x|) or half-wave (max(x, 0)) rectifier; stateless."""
 
+    #: same output to the last bit however the input is cut into blocks (a replay
+    #: may filter a whole recording in one call: ``exokit.filters.StreamFilter.replayable``)
+    block_exact: ClassVar[bool] = True
+
     def __init__(self, mode: Literal["full", "half"] = "full") -> None:
         if mode not in ("full", "half"):
             raise ValueError(f"mode must be 'full' or 'half', found {mode!r}")
@@ -357,6 +365,10 @@ class Envelope:
     negative lobe, so the envelope can dip slightly below 0 just after a burst.
     Delay: ``group_delay()`` (s), e.g. 0.113 s for 2 Hz / 2nd order.
     """
+
+    #: same output to the last bit however the input is cut into blocks (a replay
+    #: may filter a whole recording in one call: ``exokit.filters.StreamFilter.replayable``)
+    block_exact: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -447,6 +459,10 @@ class MvcNormalize(_ShapeGuard):
     ``scale`` 1 gives a fraction (unit "1"), 100 gives %MVC. ``reset()`` restarts the
     running maximum but keeps a fixed or calibrated MVC.
     """
+
+    #: same output to the last bit however the input is cut into blocks (a replay
+    #: may filter a whole recording in one call: ``exokit.filters.StreamFilter.replayable``)
+    block_exact: ClassVar[bool] = True
 
     def __init__(
         self,

@@ -269,6 +269,11 @@ class MvcNormalizeFilter(_StepCalibrated):
         """Fix MVC to the per-channel maximum of ``block`` (in the input's unit)."""
         return self.filter.calibrate(block)
 
+    def replayable(self) -> bool:
+        """Without ``calibrate_on`` no event changes the MVC: the output is a fixed
+        function of the input sequence (``StreamFilter.replayable``)."""
+        return self.params.calibrate_on is None and bool(getattr(self.filter, "block_exact", False))
+
     def _is_my_step(self, event: Event) -> bool:
         """The mvc step of ``calibrate_on``: the wearer contracts that muscle maximally, and
         MVC becomes the maximum input of the step (a rig does the same)."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import json
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,7 @@ from mcap.records import (
     Metadata,
     Schema,
 )
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from exokit.errors import RecordingError
 from exokit.recording import format as fmt
@@ -159,7 +160,7 @@ def scan(path: str | Path, *, skip_corrupt: bool = False) -> RawRecords:
             break
         if isinstance(rec, Chunk):
             try:
-                inner = breakup_chunk(rec, validate_crc=True)
+                inner = chunk_records(rec)
             except Exception as exc:
                 msg = f"corrupt chunk ({type(exc).__name__}: {exc})"
                 if not skip_corrupt:
@@ -189,6 +190,43 @@ def scan(path: str | Path, *, skip_corrupt: bool = False) -> RawRecords:
         )
     if not out.footer and not any(pr.startswith("truncated") for pr in out.problems):
         out.problems.append("no footer: the session did not end cleanly")
+    return out
+
+
+#: a chunk's record header (opcode u8, length u64) and a message's fixed fields (channel
+#: u16, sequence u32, log_time u64, publish_time u64), as the MCAP spec lays them out
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+
+
+def chunk_records(chunk: Chunk) -> list[Any]:
+    """The schema, channel and message records of ``chunk``, decompressed and its CRC
+    checked: what ``mcap.stream_reader.breakup_chunk(chunk, validate_crc=True)`` returns,
+    with each message's fields unpacked by one ``struct`` call instead of mcap's five
+    stream reads (most of a recording's read time is its messages; tests compare the two).
+    Raises ValueError on a record that runs past the chunk's end."""
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(size)
+    out: list[Any] = []
+    pos = 0
+    head, msg = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    message = int(Opcode.MESSAGE)
+    while pos < size:
+        if pos + 9 > size:
+            raise ValueError(f"a record header at byte {pos} of the chunk is incomplete")
+        op, length = head(data, pos)
+        start = pos + 9
+        end = start + length
+        if end > size:
+            raise ValueError(f"a record at byte {pos} runs past the chunk's end")
+        if op == message:
+            if length < 22:
+                raise ValueError(f"a message record at byte {pos} is {length} bytes long")
+            cid, seq, log_time, publish_time = msg(data, start)
+            out.append(Message(cid, log_time, data[start + 22 : end], publish_time, seq))
+        elif op in (Opcode.CHANNEL, Opcode.SCHEMA):
+            out.append(_read(op, ReadDataStream(io.BytesIO(data[start:end])), length))
+        pos = end
     return out
 
 

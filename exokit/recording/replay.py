@@ -48,6 +48,7 @@ from exokit.component import Component, ComponentContext
 from exokit.device import Device, TransportConfig
 from exokit.manifest.model import ComponentConfig, DeviceConfig, Manifest
 from exokit.recording.reader import Recording
+from exokit.recording.replay_blocks import precompute_filters
 from exokit.recording.replay_check import CheckRow, compare
 from exokit.recording.replay_clock import ReplayClock, parse_speed
 from exokit.recording.replay_components import (
@@ -118,8 +119,11 @@ def build_replay(
     *,
     check: bool = False,
     prepare: Callable[[Manifest], None] | None = None,
+    blocks: bool = True,
 ) -> Session:
-    """Wire the replay session: replay devices, replay sources, the check's collector."""
+    """Wire the replay session: replay devices, replay sources, the check's collector.
+    ``blocks``: filters fed only recorded samples filter them ahead, whole
+    (``replay_blocks``; the same samples: False filters them tick by tick)."""
     register(registry)
     rec = plan.recording
     m = plan.manifest
@@ -147,6 +151,7 @@ def build_replay(
         for s in sigs:
             t, v = rec.signal(s)
             feeds[s] = Feed(t, v)
+    known = {s: f.v for s, f in feeds.items()}  # every sample the replay writes, by signal
 
     channels = {d: f"exokit-replay-{plan.key}-{d}" for d in plan.frame_devices}
     interface = frame_interface() if channels else "virtual"
@@ -165,6 +170,7 @@ def build_replay(
         for port, s in cfg.outputs.items():
             t, v = rec.signal(s)
             dev_feeds[port] = Feed(t, v, rec.delivery(s))
+            known[s] = dev_feeds[port].v
         return ReplayDevice(
             name, params, ctx, driver=klass, feeds=dev_feeds, data_end=plan.data_end
         )
@@ -188,6 +194,8 @@ def build_replay(
         device_factory=factory,
         component_factory=component_factory,
     )
+    if blocks:
+        precompute_filters(session.components, known)
     if channels:
         cfg = WorldConfig(_NoParams(), (), session.seed, session.base_rate)
         session.world = FramePlayer(
@@ -210,13 +218,14 @@ def run_replay(
     progress: Callable[[float, float], None] | None = None,
     handle_signals: bool = False,
     reference: Recording | None = None,
+    blocks: bool = True,
 ) -> ReplayResult:
     """Build and run a replay; with ``check`` compare the outputs with the recording, or
     with ``reference`` (another recording of the same session: the one a CAN log was made
     from, when the replayed recording is that log, imported, and holds no signals)."""
     from exokit.executive import CyclicExecutive
 
-    session = build_replay(plan, registry, check=check, prepare=prepare)
+    session = build_replay(plan, registry, check=check, prepare=prepare, blocks=blocks)
     skipped = plan.skipped
     collector = session.sinks.get(CHECK_SINK) if check else None
 

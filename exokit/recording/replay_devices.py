@@ -9,6 +9,7 @@ in-process buses. See ``exokit.recording.replay``.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from typing import Any, ClassVar
 
 import numpy as np
@@ -28,7 +29,7 @@ EPS = 1e-9
 class Feed:
     """Recorded samples of one signal, handed out tick by tick (see the module docstring)."""
 
-    __slots__ = ("_ei", "_exc", "end", "n", "pos", "t", "tl", "v", "vl")
+    __slots__ = ("_ei", "_exc", "_sorted", "end", "n", "pos", "t", "tl", "v", "vl")
 
     def __init__(
         self,
@@ -45,6 +46,8 @@ class Feed:
         self.end = self.tl[-1] if self.n else -math.inf
         self._exc = exceptions or []
         self._ei = 0
+        # timestamps in order (as recorded): the arrival count is one bisection
+        self._sorted = bool(np.all(self.t[1:] >= self.t[:-1]))
 
     def upto(self, now: float) -> int:
         """How many samples have arrived by tick ``now``."""
@@ -56,6 +59,8 @@ class Feed:
             k = int(np.searchsorted(pairs[:, 0], now + EPS, side="right")) - 1
             return max(self.pos, int(pairs[k, 1]) if k >= 0 else self.pos)
         tl, b, lim = self.tl, self.pos, now + EPS
+        if self._sorted:  # the first sample after ``lim`` (the loop below, in C)
+            return bisect_right(tl, lim, b)
         n = self.n
         while b < n and tl[b] <= lim:
             b += 1
