@@ -471,6 +471,13 @@ def register(cli: click.Group) -> None:
             )
         else:
             plan = plan_replay(rec, feed=_csv_list(feed), seed=seed, frames=frames)
+        # as ``exokit run``: a short replay runs its filters on the plain kernels
+        from exokit import compiled
+
+        length = plan.duration if plan.duration is not None else plan.planned
+        compiled.plan_session(
+            min(x for x in (length, plan.data_end, rec.end_time()) if x is not None)
+        )
 
         added: dict[str, str] = {}
 

@@ -31,9 +31,11 @@ __all__ = ["ENV", "MIN_SESSION_S", "forbidden", "plan_session", "planned_session
 ENV = "EXOKIT_COMPILED"
 
 #: Sessions shorter than this (s) start on the plain kernels under ``auto``. Loading numba
-#: (≈ 0.45 s CPU) is won back after about this much of the elbow's session (≈ 20 µs a 4 ms
-#: tick saved by its two band-passes and its sEMG; BENCHMARKS.md, session s18s).
-MIN_SESSION_S = 5.0
+#: costs ≈ 0.45 s CPU; on the elbow it saves ≈ 26 µs a 4 ms tick (its two band-passes and
+#: its sEMG), so it is won back after ≈ 17,000 ticks, ≈ 70 s of session (BENCHMARKS.md,
+#: session s18s). The threshold counts session time, not wall time: a replay at ``--speed
+#: max`` runs the same ticks.
+MIN_SESSION_S = 60.0
 
 _planned: float | None = None
 
