@@ -17,7 +17,10 @@ devices and control, 1 kHz physics inside the world), recorded for ``--seconds``
 * **elbow, signal replay** (``exokit replay REC``): the world and the twins are gone, the 5
   drivers are replay devices, the 9 filters and controllers and the outcome sink run live;
 * **elbow, frame replay** (``exokit replay REC --frames``): the real drivers decode the
-  recorded CAN frames again.
+  recorded CAN frames again;
+* **elbow, signal replay, tick by tick**: as the signal replay, with the filters fed tick by
+  tick (``run_replay(blocks=False)``, every replay before session s18s) instead of filtering
+  the whole recording ahead (``exokit.recording.replay_blocks``): the same samples.
 
 Real-time factor = session seconds / wall seconds (read + build + run). Goal: >= 100x.
 CPU time (the process's) is quoted beside wall time: the machine is shared.
@@ -65,7 +68,7 @@ def swap_text(seconds: float, rate: float = 50.0) -> str:
 
 
 def replay_once(
-    path: Path, reg, manifest: str | None = None, frames: bool = False
+    path: Path, reg, manifest: str | None = None, frames: bool = False, blocks: bool = True
 ) -> tuple[float, float, float]:
     """(wall s, CPU s of read + build + run, session s)."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -75,7 +78,7 @@ def replay_once(
     else:
         m, lines = parse_manifest(manifest, "<swap>")
         plan = plan_replay(rec, m, file="<swap>", lines=lines, text=manifest)
-    res = run_replay(plan, reg, speed=None)
+    res = run_replay(plan, reg, speed=None, **({} if blocks else {"blocks": False}))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert res.summary["exit"] == "completed", res.summary["faults"]
     return wall, cpu, res.summary["sim_time_s"]
@@ -134,9 +137,16 @@ def main() -> None:
             path = Path(tmp) / "elbow.mcap"
             record_elbow(path, a.seconds, reg)
             rec = open_recording(path)
-            rows = {"elbow, signal replay": [], "elbow, frame replay (--frames)": []}
+            rows = {
+                "elbow, signal replay": [],
+                "elbow, signal replay, tick by tick": [],
+                "elbow, frame replay (--frames)": [],
+            }
             for _ in range(a.rounds):
                 rows["elbow, signal replay"].append(replay_once(path, reg)[:2])
+                rows["elbow, signal replay, tick by tick"].append(
+                    replay_once(path, reg, blocks=False)[:2]
+                )
                 rows["elbow, frame replay (--frames)"].append(
                     replay_once(path, reg, frames=True)[:2]
                 )

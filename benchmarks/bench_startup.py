@@ -17,7 +17,8 @@ environment), as an installed exokit has its ``.pyc`` files.
 
 ``--manifest``/``--duration``: the run rows use that manifest and length instead of the
 quickstart's 0.01 s (issue 18 times ``exokit run manifests/elbow_pam_sim.yaml --duration
-0.004``).
+0.004``), with a row of the same run with numba's kernels loaded (``EXOKIT_COMPILED=1``,
+what a run of any length did before ``exokit.compiled``).
 
 ``--base DIR``: also run the quickstart (lazy) from another exokit tree (e.g. ``git archive
 <commit> | tar -x -C DIR``), imported through a folder of links named as the packages on
@@ -104,6 +105,8 @@ def main() -> None:
         for key in list(COMMANDS)[2:]:
             del COMMANDS[key]
         COMMANDS[f"exokit run {Path(name).stem} --duration {args.duration}"] = (RUN, {})
+        # numba's kernels loaded whatever the length (as every run before exokit.compiled)
+        COMMANDS["same, EXOKIT_COMPILED=1 (numba loaded)"] = (RUN, {"EXOKIT_COMPILED": "1"})
     rounds = args.rounds
     tmp = Path(tempfile.mkdtemp())
     cwd: dict[str, Path] = {}
