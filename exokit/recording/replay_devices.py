@@ -69,7 +69,10 @@ class Feed:
     def deliver(self, now: float, sig: Signal) -> None:
         """Write the samples that arrive at tick ``now`` into ``sig`` with their timestamps."""
         a = self.pos
-        b = self.upto(now)
+        if self._sorted and not self._exc:  # ``upto``'s common case, without the call
+            b = bisect_right(self.tl, now + EPS, a)
+        else:
+            b = self.upto(now)
         if b <= a:
             return
         if b > self.n:
