@@ -18,7 +18,8 @@ environment), as an installed exokit has its ``.pyc`` files.
 ``--manifest``/``--duration``: the run rows use that manifest and length instead of the
 quickstart's 0.01 s (issue 18 times ``exokit run manifests/elbow_pam_sim.yaml --duration
 0.004``), with a row of the same run with numba's kernels loaded (``EXOKIT_COMPILED=1``,
-what a run of any length did before ``exokit.compiled``).
+what a run of any length did before ``exokit.compiled``), and ``python -c "import numpy,
+scipy.signal"`` (what a rig with a simulated wearer's sEMG still imports).
 
 ``--base DIR``: also run the quickstart (lazy) from another exokit tree (e.g. ``git archive
 <commit> | tar -x -C DIR``), imported through a folder of links named as the packages on
@@ -107,6 +108,11 @@ def main() -> None:
         COMMANDS[f"exokit run {Path(name).stem} --duration {args.duration}"] = (RUN, {})
         # numba's kernels loaded whatever the length (as every run before exokit.compiled)
         COMMANDS["same, EXOKIT_COMPILED=1 (numba loaded)"] = (RUN, {"EXOKIT_COMPILED": "1"})
+        # what a rig with a simulated wearer still imports for its sEMG generator
+        COMMANDS["python -c 'import numpy, scipy.signal'"] = (
+            [sys.executable, "-c", "import numpy, scipy.signal"],
+            {},
+        )
     rounds = args.rounds
     tmp = Path(tempfile.mkdtemp())
     cwd: dict[str, Path] = {}
