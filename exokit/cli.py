@@ -223,6 +223,10 @@ def _load(
 
     with ctx.stage("manifest read"):
         m, lines, text = load_manifest(manifest)
+    try:
+        compiled.check_environment()
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None
     length = overrides.get("duration")
     compiled.plan_session((m.session.length() if length is None else length) if runs else 0.0)
     reg = ctx.registry()

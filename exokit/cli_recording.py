@@ -474,6 +474,10 @@ def register(cli: click.Group) -> None:
         # as ``exokit run``: a short replay runs its filters on the plain kernels
         from exokit import compiled
 
+        try:
+            compiled.check_environment()
+        except ValueError as exc:
+            raise click.UsageError(str(exc)) from None
         length = plan.duration if plan.duration is not None else plan.planned
         compiled.plan_session(
             min(x for x in (length, plan.data_end, rec.end_time()) if x is not None)

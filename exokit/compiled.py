@@ -26,7 +26,15 @@ import math
 import os
 import sys
 
-__all__ = ["ENV", "MIN_SESSION_S", "forbidden", "plan_session", "planned_session", "wanted"]
+__all__ = [
+    "ENV",
+    "MIN_SESSION_S",
+    "check_environment",
+    "forbidden",
+    "plan_session",
+    "planned_session",
+    "wanted",
+]
 
 ENV = "EXOKIT_COMPILED"
 
@@ -52,12 +60,20 @@ def planned_session() -> float | None:
 
 
 def _mode() -> str:
-    mode = os.environ.get(ENV, "auto").strip().lower()
+    raw = os.environ.get(ENV, "")
+    mode = raw.strip().lower()
     if mode in ("1", "on", "true", "yes"):
         return "on"
     if mode in ("0", "off", "false", "no"):
         return "off"
-    return "auto"
+    if mode in ("", "auto"):
+        return "auto"
+    raise ValueError(f"{ENV}={raw!r}: expected 1 (always), 0 (never) or auto")
+
+
+def check_environment() -> None:
+    """Raise ValueError naming the variable when ``EXOKIT_COMPILED`` is not understood."""
+    _mode()
 
 
 def forbidden() -> bool:

@@ -140,3 +140,17 @@ def test_compiled_kernels_are_wanted_unless_the_session_is_short_or_the_user_say
     assert not compiled.wanted() and compiled.forbidden()
     compiled.plan_session(float("nan"))
     assert compiled.planned_session() is None
+    monkeypatch.setenv(compiled.ENV, "maybe")
+    with pytest.raises(ValueError, match="EXOKIT_COMPILED='maybe': expected 1"):
+        compiled.check_environment()
+
+
+def test_a_bad_exokit_compiled_is_a_one_line_usage_error(monkeypatch):
+    from click.testing import CliRunner
+
+    from exokit.cli import cli
+
+    monkeypatch.setenv(compiled.ENV, "sometimes")
+    r = CliRunner().invoke(cli, ["run", str(REPO / "manifests/quickstart.yaml"), "--duration", "1"])
+    assert r.exit_code == 2
+    assert "EXOKIT_COMPILED='sometimes': expected 1 (always), 0 (never) or auto" in r.output
