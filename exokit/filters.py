@@ -137,10 +137,12 @@ class StreamFilter(Component[P]):
         """True when ``out`` is a fixed function of the sequence of samples on ``in``, so
         a replay may compute it for the whole recorded input in one call: the filter
         declares ``block_exact`` (its output does not depend, to the last bit, on how the
-        input is cut into blocks) and no event changes it (``on_event`` not overridden)."""
+        input is cut into blocks), no event changes it (``on_event`` not overridden) and
+        its step is this base's (which a replayed filter feeds only timestamps)."""
         return (
             bool(getattr(self.filter, "block_exact", False))
             and type(self).on_event is Component.on_event
+            and type(self).step is StreamFilter.step
         )
 
     def replay_output(self, out: np.ndarray) -> None:
@@ -160,12 +162,21 @@ class StreamFilter(Component[P]):
         self._activations = 0
         if self._replayed is not None:
             self._process = _ReplayedOutput(self._replayed, self.name)
+            self._read = self._read_times
 
     def activate(self) -> None:
         self.filter.reset()
         self._activations = getattr(self, "_activations", 0) + 1
         if self._activations > 1:  # started afresh after a fault: the filter runs live
             self._process = self.filter.process
+            self._read = self.inputs["in"].block_with_times
+
+    def _read_times(self) -> tuple[np.ndarray, np.ndarray]:
+        """A replayed filter's read: its output is known, so only how many samples came
+        and their timestamps are needed; the times stand in for the values, which the
+        replayed output (``_ReplayedOutput``) only counts."""
+        t = self.inputs["in"].block_times()
+        return t, t
 
     def step(self) -> None:
         t, x = self._read()

@@ -168,6 +168,19 @@ class Signal:
             return self.vbuf[start:end].copy(), self.count
         return self.vbuf[np.arange(start, end) % self._cap], self.count
 
+    def times_since(self, cursor: int) -> tuple[np.ndarray, int]:
+        """Like :meth:`since` without the values (one copy less): (times, new cursor)."""
+        n = self.count - cursor
+        if n <= 0:
+            return _EMPTY_T, self.count
+        if n > self._cap:
+            raise self._behind(n)
+        start = cursor % self._cap
+        end = start + n
+        if end <= self._cap:
+            return self.tbuf[start:end].copy(), self.count
+        return self.tbuf[np.arange(start, end) % self._cap], self.count
+
 
 _EMPTY_T = np.zeros(0)
 
@@ -214,6 +227,12 @@ class Input:
         """Like ``block()`` but also returns the timestamps: (times, values)."""
         times, values, self._cursor = self.signal.since(self._cursor)
         return times, values
+
+    def block_times(self) -> np.ndarray:
+        """Like ``block_with_times()`` but only the timestamps (for a reader that knows the
+        values already: a replay's precomputed filter)."""
+        times, self._cursor = self.signal.times_since(self._cursor)
+        return times
 
 
 class Output:

@@ -270,8 +270,9 @@ class MvcNormalizeFilter(_StepCalibrated):
         return self.filter.calibrate(block)
 
     def replayable(self) -> bool:
-        """Without ``calibrate_on`` no event changes the MVC: the output is a fixed
-        function of the input sequence (``StreamFilter.replayable``)."""
+        """Without ``calibrate_on`` no event changes the MVC and the step keeps no input
+        (``_seen`` stays None): the output is a fixed function of the input sequence
+        (``StreamFilter.replayable``)."""
         return self.params.calibrate_on is None and bool(getattr(self.filter, "block_exact", False))
 
     def _is_my_step(self, event: Event) -> bool:

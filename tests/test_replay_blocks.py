@@ -154,3 +154,17 @@ def test_a_feed_counts_arrivals_the_same_on_timestamps_out_of_order():
     assert [f.upto(now) for now in (0.0, 0.004, 0.008, 0.012)] == [1, 2, 2, 4]
     g = Feed(np.sort(t), np.arange(5.0))
     assert [g.upto(now) for now in (0.0, 0.004, 0.008, 0.012, 1.0)] == [1, 2, 3, 4, 5]
+
+
+def test_block_times_reads_the_timestamps_since_the_last_read_across_the_ring_wrap():
+    from exokit.signals import Input, Signal, SignalSpec, Timebase
+
+    sig = Signal(SignalSpec("x", "1", (), 250.0, "w"), Timebase(), capacity=8)
+    a, b = Input(sig), Input(sig)
+    for k in range(3):  # 3 blocks of 3: the third wraps the 8-sample ring
+        t = np.arange(3 * k, 3 * k + 3) / 250.0
+        sig.write_block(np.arange(3.0), t)
+        np.testing.assert_array_equal(a.block_times(), t)
+        times, _ = b.block_with_times()
+        np.testing.assert_array_equal(times, t)
+    assert len(a.block_times()) == 0
