@@ -1,14 +1,15 @@
 """The shoulder muscles behind arm3's lumped shoulder agonists and antagonists.
 
 Muscle parameters (max isometric force F0, optimal fibre length and pennation at optimum;
-the tendon slack length is refitted to these paths, ``slack_length``) are those of
-Holzbaur, Murray & Delp 2005 (Ann Biomed Eng 33:829, the model OpenSim's Arm26 is cut from):
-the three deltoid parts (DELT1 anterior, DELT2 middle, DELT3 posterior), supraspinatus,
-clavicular pectoralis major (PECM1), latissimus dorsi (LAT1-3 lumped: the three
-compartments' forces summed, their fibre lengths averaged), teres major and
-coracobrachialis. [R]: transcribed from the published model, not re-checked here - its file
-is not in ``../shared`` and the tool library has no copy; the rows Arm26 shares with it
-(BIClong, BICshort, TRIlong) are checked against arm26.osim.
+the tendon slack length is refitted to these paths, ``slack_length``) are MoBL-ARMS 4.1's
+(Saul et al. 2015, built on Holzbaur, Murray & Delp 2005, Ann Biomed Eng 33:829, the model
+OpenSim's Arm26 is cut from), read from its file ``MOBL_ARMS_41.osim`` [V: repository
+aikkala/user-in-the-box, path UIB/envs/mobl_arms/models/MOBL_ARMS_41.osim, commit
+edc205d70577b3b3af832da2af494d71bf03bedc; the numbers and the table of them beside the
+values transcribed before are in ``exokit_sim.musculoskeletal_mobl``]: the three deltoid
+parts (DELT1 anterior, DELT2 middle, DELT3 posterior), supraspinatus, clavicular pectoralis
+major (PECM1), latissimus dorsi (LAT1-3 lumped: the three compartments' forces summed, their
+fibre lengths averaged), teres major and coracobrachialis.
 
 Geometry. The full Holzbaur model file is not in ``../shared``; the paths here are straight
 lines from an origin on the thorax / scapula / clavicle to an insertion on the humerus,
@@ -45,6 +46,7 @@ import math
 from dataclasses import dataclass
 
 from exokit_sim.musculoskeletal import OsimMuscle
+from exokit_sim.musculoskeletal_mobl import MOBL_ARMS_MUSCLES, lumped_latissimus
 
 __all__ = [
     "HOLZBAUR_SHOULDER_MUSCLES",
@@ -69,19 +71,21 @@ __all__ = [
 
 _D = math.pi / 180.0
 
-#: Holzbaur et al. (2005) [R, see the module docstring]: F0 (N), optimal fibre length (m),
-#: tendon slack length (m; Holzbaur's, unused by the tables: ``slack_length``), pennation
-#: (rad). LAT is LAT1+LAT2+LAT3 (389.1 + 389.1 + 281.7 N; fibre 0.254 / 0.232 / 0.280 m
-#: averaged, slack 0.120 / 0.177 / 0.140 m averaged, pennation 25 / 19 / 21 deg).
-HOLZBAUR_SHOULDER_MUSCLES: tuple[OsimMuscle, ...] = (
-    OsimMuscle("DELT1", 1142.6, 0.0976, 0.0930, 22 * _D, "shoulder"),
-    OsimMuscle("DELT2", 1142.6, 0.1078, 0.1100, 15 * _D, "shoulder"),
-    OsimMuscle("DELT3", 259.9, 0.1367, 0.0380, 18 * _D, "shoulder"),
-    OsimMuscle("SUPSP", 487.8, 0.0682, 0.0400, 7 * _D, "shoulder"),
-    OsimMuscle("PECM1", 364.4, 0.1442, 0.0028, 17 * _D, "shoulder"),
-    OsimMuscle("LAT", 1059.9, 0.2554, 0.1457, 21.7 * _D, "shoulder"),
-    OsimMuscle("TMAJ", 425.4, 0.1624, 0.0200, 16 * _D, "shoulder"),
-    OsimMuscle("CORB", 242.5, 0.0932, 0.0970, 0.0, "shoulder"),
+
+def _mobl(name: str) -> OsimMuscle:
+    """One of the eight muscles with MoBL-ARMS 4.1's parameters (musculoskeletal_mobl)."""
+    f0, l_opt, l_ts, penn = lumped_latissimus() if name == "LAT" else MOBL_ARMS_MUSCLES[name]
+    return OsimMuscle(name, f0, l_opt, l_ts, penn, "shoulder")
+
+
+#: The eight muscles with MoBL-ARMS 4.1's parameters [V: MOBL_ARMS_41.osim, repository
+#: aikkala/user-in-the-box, commit edc205d; exokit_sim.musculoskeletal_mobl, which keeps the
+#: file's numbers and the table of them beside the values transcribed before]: F0 (N),
+#: optimal fibre length (m), tendon slack length (m; the file's, unused by the landmark
+#: tables: ``slack_length``), pennation (rad). LAT is LAT1+LAT2+LAT3 (290.5 + 317.5 + 189.0 N;
+#: fibre, slack length and pennation averaged).
+HOLZBAUR_SHOULDER_MUSCLES: tuple[OsimMuscle, ...] = tuple(
+    _mobl(n) for n in ("DELT1", "DELT2", "DELT3", "SUPSP", "PECM1", "LAT", "TMAJ", "CORB")
 )
 
 #: Humeral-head radius (m): the sphere the deltoid and cuff paths wrap over.
@@ -221,44 +225,44 @@ SHOULDER_GRID: tuple[float, ...] = tuple(round(-0.4 + 0.1 * i, 1) for i in range
 # fmt: off
 #: Max isometric active shoulder flexion torque (abduction 0) over SHOULDER_GRID (N m).
 SHOULDER_FLEXION: tuple[float, ...] = (
-    39.32, 40.52, 43.31, 46.67, 50.38, 55.92, 60.63, 64.50, 67.63, 69.83, 71.05, 71.28, 70.54,
-    68.88, 66.38, 65.17, 64.25, 60.75, 56.46, 51.76, 47.03, 43.50, 40.83, 38.15, 35.48,
+    41.10, 42.30, 45.20, 48.72, 52.55, 58.10, 62.81, 66.65, 69.72, 71.83, 72.93, 73.01, 72.09,
+    70.23, 67.50, 65.60, 63.86, 60.00, 55.45, 50.54, 45.57, 41.71, 38.72, 35.76, 32.85,
 )
 #: Max isometric active shoulder extension torque (abduction 0) (N m).
 SHOULDER_EXTENSION: tuple[float, ...] = (
-    34.56, 38.35, 41.83, 44.57, 47.31, 51.90, 55.84, 59.06, 61.51, 63.37, 65.14, 66.09, 66.21,
-    65.38, 62.70, 57.58, 55.64, 53.24, 50.44, 47.30, 44.10, 41.61, 39.36, 36.98, 34.48,
+    26.06, 27.49, 28.76, 29.49, 30.41, 33.35, 35.90, 38.00, 39.62, 40.91, 42.25, 43.06, 43.33,
+    42.95, 41.20, 37.64, 36.67, 35.37, 33.79, 31.97, 30.10, 28.93, 28.12, 27.20, 26.18,
 )
 #: Max isometric active shoulder abduction torque (flexion 0) (N m).
 SHOULDER_ABDUCTION: tuple[float, ...] = (
-    36.63, 37.03, 37.26, 37.34, 37.38, 38.94, 41.52, 44.11, 47.08, 51.73, 55.78, 59.35, 62.22,
-    64.24, 65.43, 65.80, 65.41, 64.80, 64.42, 63.49, 62.09, 60.56, 58.88, 56.92, 54.71,
+    35.98, 36.38, 36.61, 36.69, 36.74, 38.23, 40.72, 43.13, 45.93, 50.58, 54.65, 58.25, 61.17,
+    63.26, 64.53, 65.01, 64.72, 64.34, 64.36, 63.84, 62.85, 61.66, 60.29, 58.61, 56.67,
 )
 #: Max isometric active shoulder adduction torque (flexion 0) (N m).
 SHOULDER_ADDUCTION: tuple[float, ...] = (
-    52.92, 57.83, 62.00, 65.40, 67.99, 69.66, 70.51, 70.89, 71.22, 72.87, 73.62, 73.50, 72.53,
-    70.76, 68.23, 65.02, 61.21, 57.35, 53.88, 50.05, 45.93, 41.84, 37.76, 33.58, 29.33,
+    53.02, 55.08, 56.46, 57.16, 57.19, 56.49, 55.21, 53.62, 52.26, 52.68, 52.53, 51.81, 50.55,
+    48.78, 46.51, 43.80, 40.68, 37.78, 35.60, 33.16, 30.50, 27.87, 25.27, 22.57, 19.81,
 )
 #: Stiffness-weighted moment arms of the four groups over SHOULDER_GRID (m).
 SHOULDER_FLEXOR_ARM: tuple[float, ...] = (
-    0.02018, 0.02093, 0.02267, 0.02489, 0.02667, 0.02729, 0.02816, 0.02911, 0.03001, 0.03086,
-    0.03161, 0.03224, 0.03274, 0.03311, 0.03337, 0.03275, 0.03249, 0.03243, 0.03236, 0.03241,
-    0.03255, 0.03238, 0.03230, 0.03250, 0.03302,
+    0.02000, 0.02073, 0.02248, 0.02472, 0.02655, 0.02731, 0.02829, 0.02931, 0.03028, 0.03118,
+    0.03197, 0.03263, 0.03314, 0.03351, 0.03374, 0.03327, 0.03297, 0.03283, 0.03268, 0.03264,
+    0.03273, 0.03252, 0.03229, 0.03234, 0.03270,
 )
 SHOULDER_EXTENSOR_ARM: tuple[float, ...] = (
-    0.02473, 0.02360, 0.02448, 0.02689, 0.03001, 0.03202, 0.03416, 0.03626, 0.03821, 0.03998,
-    0.04146, 0.04250, 0.04312, 0.04332, 0.04329, 0.04432, 0.04306, 0.04142, 0.03944, 0.03715,
-    0.03441, 0.03085, 0.02709, 0.02358, 0.02043,
+    0.02457, 0.02319, 0.02382, 0.02629, 0.02974, 0.03155, 0.03360, 0.03572, 0.03777, 0.03967,
+    0.04132, 0.04253, 0.04330, 0.04363, 0.04376, 0.04523, 0.04390, 0.04217, 0.04009, 0.03768,
+    0.03482, 0.03088, 0.02671, 0.02298, 0.01981,
 )
 SHOULDER_ABDUCTOR_ARM: tuple[float, ...] = (
-    0.02347, 0.02354, 0.02358, 0.02360, 0.02361, 0.02477, 0.02682, 0.02859, 0.02980, 0.02983,
-    0.03008, 0.03049, 0.03091, 0.03128, 0.03155, 0.03170, 0.03173, 0.03141, 0.03070, 0.03008,
-    0.02956, 0.02907, 0.02871, 0.02861, 0.02885,
+    0.02345, 0.02352, 0.02356, 0.02358, 0.02359, 0.02474, 0.02676, 0.02856, 0.02978, 0.02970,
+    0.02989, 0.03025, 0.03064, 0.03099, 0.03125, 0.03141, 0.03145, 0.03111, 0.03034, 0.02969,
+    0.02920, 0.02880, 0.02858, 0.02865, 0.02908,
 )
 SHOULDER_ADDUCTOR_ARM: tuple[float, ...] = (
-    0.03061, 0.02755, 0.02623, 0.02623, 0.02725, 0.02907, 0.03154, 0.03434, 0.03706, 0.03865,
-    0.04008, 0.04130, 0.04228, 0.04301, 0.04351, 0.04378, 0.04388, 0.04348, 0.04216, 0.04052,
-    0.03861, 0.03621, 0.03339, 0.03032, 0.02703,
+    0.03383, 0.03101, 0.02928, 0.02851, 0.02863, 0.02958, 0.03133, 0.03367, 0.03615, 0.03727,
+    0.03841, 0.03949, 0.04049, 0.04139, 0.04220, 0.04296, 0.04375, 0.04396, 0.04274, 0.04121,
+    0.03939, 0.03704, 0.03420, 0.03111, 0.02778,
 )
 # fmt: on
 

@@ -8,8 +8,8 @@ neuromuscular controller. Sources (docs/models.md, tags kept):
 * strength per kg body mass: elbow 66.6/42.8 N m flexion/extension at 75 kg, the peaks of
   OpenSim Arm26's Holzbaur et al. (2005) muscles (docs/models.md D4: men 60-80 N m isometric
   flexion [R]); knee 204.7/93.2 N m, gait10dof18musc's peaks (PMID 38288034 measures
-  199.8/89.8 N m in men) [V]; shoulder 65.8/73.6/71.3/66.2 N m abduction/adduction/
-  flexion/extension, the peaks of Holzbaur et al. 2005's muscles (musculoskeletal_shoulder);
+  199.8/89.8 N m in men) [V]; shoulder abduction/adduction/flexion/extension, the peaks of
+  the shoulder model's tables (MoBL-ARMS 4.1 muscles, exokit_sim.musculoskeletal_shoulder);
 * delays: short/long-latency reflex 25/60 ms, visual 120 ms, new-target RT 220 ms (B3);
   electromechanical delay 20 ms on top of activation (B2); tau_act/deact 15/50 ms (B1);
 * co-activation: reciprocal, with the antagonist at ``coactivation_ratio`` (default 0.2) of
@@ -40,6 +40,12 @@ from typing import Literal
 import numpy as np
 
 from exokit_models.anthropometry import WINTER, WinterSegment, winter_segment
+from exokit_sim.musculoskeletal_shoulder import (
+    SHOULDER_ABDUCTION,
+    SHOULDER_ADDUCTION,
+    SHOULDER_EXTENSION,
+    SHOULDER_FLEXION,
+)
 
 __all__ = [
     "SUBJECTS",
@@ -63,13 +69,13 @@ _STRENGTH_MALE = {
     # men measure 199.8 / 89.8 N m (PMID 38288034) [V]
     "knee_extension": 204.7 / 75.0,
     "knee_flexion": 93.15 / 75.0,
-    # Peak active shoulder torques of Holzbaur et al.'s (2005) shoulder muscles on the
-    # landmark paths of exokit_sim.musculoskeletal_shoulder (abduction / adduction at
-    # flexion 0, flexion / extension at abduction 0), the 75 kg male reference
-    "shoulder_abduction": 65.80 / 75.0,
-    "shoulder_adduction": 73.62 / 75.0,
-    "shoulder_flexion": 71.28 / 75.0,
-    "shoulder_extension": 66.21 / 75.0,
+    # Peak active shoulder torques of the shoulder model (MoBL-ARMS 4.1 muscle parameters,
+    # exokit_sim.musculoskeletal_shoulder; abduction / adduction at flexion 0, flexion /
+    # extension at abduction 0), the 75 kg male reference
+    "shoulder_abduction": max(SHOULDER_ABDUCTION) / 75.0,
+    "shoulder_adduction": max(SHOULDER_ADDUCTION) / 75.0,
+    "shoulder_flexion": max(SHOULDER_FLEXION) / 75.0,
+    "shoulder_extension": max(SHOULDER_EXTENSION) / 75.0,
 }
 #: Female / male strength per kg (elbow: 40.5 N m young women ~60 kg [V]; knee PMID 38288034).
 _FEMALE_FACTOR = {
