@@ -213,7 +213,7 @@ _KNEE_FLEXION_CURVE = TorqueAngle(KNEE_GRID, GAIT10_KNEE_FLEXION)
 #: Arm26 / Holzbaur et al. (2005) elbow torque-angle curves (exokit_sim.musculoskeletal).
 _ELBOW_FLEXION_CURVE = TorqueAngle(ELBOW_GRID, ARM26_ELBOW_FLEXION)
 _ELBOW_EXTENSION_CURVE = TorqueAngle(ELBOW_GRID, ARM26_ELBOW_EXTENSION)
-#: Holzbaur et al. (2005) shoulder muscles on landmark paths (exokit_sim.musculoskeletal_shoulder).
+#: MoBL-ARMS 4.1 shoulder muscles on the file's geometry (exokit_sim.musculoskeletal_shoulder).
 _SHOULDER_CURVES = {
     "shoulder_abduction": (TorqueAngle(SHOULDER_GRID, SHOULDER_ABDUCTION), SHOULDER_ABDUCTOR_ARM),
     "shoulder_adduction": (TorqueAngle(SHOULDER_GRID, SHOULDER_ADDUCTION), SHOULDER_ADDUCTOR_ARM),
