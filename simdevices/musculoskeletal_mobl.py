@@ -42,8 +42,9 @@ MOBL_ARMS_SOURCE = {
 
 #: name -> (max isometric force N, optimal fibre length m, tendon slack length m,
 #: pennation at optimal fibre length rad), from MOBL_ARMS_41.osim [V]: the file's muscles
-#: that cross only the glenohumeral joint (the eight the shoulder model had first, then the
-#: sternal pectoralis and the rest of the rotator cuff).
+#: that cross the glenohumeral joint (the eight the shoulder model had first, then the
+#: sternal pectoralis, the rest of the rotator cuff and the long head of triceps), not
+#: biceps.
 MOBL_ARMS_MUSCLES: dict[str, tuple[float, float, float, float]] = {
     "DELT1": (1218.9, 0.0976, 0.093, 0.38397244),
     "DELT2": (1103.5, 0.1078, 0.1095, 0.26179939),
@@ -61,7 +62,14 @@ MOBL_ARMS_MUSCLES: dict[str, tuple[float, float, float, float]] = {
     "INFSP": (1075.8, 0.0755, 0.0308, 0.3316126),
     "SUBSC": (1306.9, 0.0873, 0.033, 0.34906585),
     "TMIN": (269.5, 0.0741, 0.0713, 0.41887902),
+    # and the long head of triceps, which also extends the elbow (the tables hold the elbow
+    # at ELBOW_FLEXION_OF_TABLES)
+    "TRIlong": (771.8, 0.134, 0.143, 0.20943951),
 }
+
+#: Elbow flexion (rad) at which the shoulder tables are computed: 90 deg, the posture of
+#: isometric shoulder strength tests; it sets the long head of triceps' length.
+ELBOW_FLEXION_OF_TABLES = 1.5707963267948966
 
 #: The three latissimus compartments the wearer lumps into one "LAT".
 LATISSIMUS_PARTS = ("LAT1", "LAT2", "LAT3")
@@ -219,6 +227,17 @@ SHOULDER_JOINTS: tuple[
         (0.0, 0.0, 0.0),
         (("shoulder_rot", _GH_Y), (None, _Y), (None, (0.0424, 0.0, -0.0048))),
     ),
+    (
+        "elbow",
+        "humerus",
+        "ulna",
+        (0.0061, -0.2904, -0.0123),
+        (
+            ("elbow_flexion", (0.04940001, 0.03660001, 0.99810825)),
+            (None, _Y),
+            (None, (0.99810825, 0.0, -0.04940001)),
+        ),
+    ),
 )
 
 #: Wrap objects the muscles use: name -> (body, kind, xyz body rotation (rad),
@@ -344,6 +363,30 @@ SHOULDER_WRAPS: dict[str, tuple[str, str, tuple, tuple, str, tuple[float, ...]]]
         (0.0027, -0.1202, -0.0059),
         "x",
         (0.008, 0.1),
+    ),
+    "TRI": (
+        "humerus",
+        "cylinder",
+        (-0.14015, -0.00628319, 0.154985),
+        (0.0028, -0.2919, -0.0119),
+        "all",
+        (0.016, 0.1),
+    ),
+    "TRIlonghh": (
+        "humerus",
+        "ellipsoid",
+        (3.00162, -0.853466, 2.57419),
+        (-0.0078, -0.0041, -0.0014),
+        "z",
+        (0.035, 0.02, 0.02),
+    ),
+    "TRIlongglen": (
+        "scapula",
+        "cylinder",
+        (1.37532, -0.294612, 2.43596),
+        (-0.0359, -0.0309, -0.0132),
+        "x",
+        (0.003, 0.03),
     ),
     "PEC23hh": ("humerus", "sphere", (0.0, 0.0, 0.0), (-0.0086, 0.0021, -0.0004), "all", (0.02,)),
     "PEC3hum": (
@@ -666,6 +709,16 @@ SHOULDER_MUSCLE_PATHS: dict[str, tuple[tuple[tuple, ...], tuple[tuple[str, int, 
             ("fixed", "scapula", (-0.09643, -0.08121, -0.05298)),
         ),
         (("TMIN", 1, 2), ("INFSP_and_TMIN_hum_head", 1, 2), ("TMINhum", 1, 2)),
+    ),
+    "TRIlong": (
+        (
+            ("fixed", "scapula", (-0.04565, -0.04073, -0.01377)),
+            ("fixed", "humerus", (-0.02714, -0.11441, -0.00664)),
+            ("fixed", "humerus", (-0.03184, -0.22637, -0.01217)),
+            ("fixed", "humerus", (-0.01743, -0.26757, -0.01208)),
+            ("fixed", "ulna", (-0.0219, 0.01046, -0.00078)),
+        ),
+        (("TRI", -1, -1), ("TRIlonghh", -1, -1), ("TRIlongglen", 1, 2)),
     ),
 }
 

@@ -26,6 +26,7 @@ import tempfile
 from pathlib import Path
 
 from exokit_sim.musculoskeletal_mobl import (
+    ELBOW_FLEXION_OF_TABLES,
     GIRDLE_COUPLING,
     MILLARD_CURVES,
     MOBL_ARMS_MUSCLES,
@@ -51,6 +52,7 @@ _COORD_JOINT = {
     "elv_angle": "shoulder0",
     "shoulder_elv": "shoulder1",
     "shoulder_rot": "shoulder2",
+    "elbow_flexion": "elbow",
 }
 
 
@@ -266,6 +268,7 @@ class _Shoulder:
     def pose(self, plane: str, q: float, dq: float = 0.0) -> None:
         elv_angle, elv = _posture(plane, q, dq)
         values = {"elv_angle": elv_angle, "shoulder_elv": elv, "shoulder_rot": 0.0}
+        values["elbow_flexion"] = ELBOW_FLEXION_OF_TABLES
         values["shoulder1_r2"] = -elv_angle
         values.update({c: k * elv for c, k in GIRDLE_COUPLING.items()})
         for name, v in values.items():

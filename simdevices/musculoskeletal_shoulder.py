@@ -4,14 +4,15 @@ Source [V]: MoBL-ARMS 4.1 (Saul et al., Comput Methods Biomech Biomed Engin 18:1
 built on Holzbaur, Murray & Delp, Ann Biomed Eng 33:829, 2005 - the model OpenSim's Arm26 is
 cut from), its file ``MOBL_ARMS_41.osim`` in repository aikkala/user-in-the-box, path
 UIB/envs/mobl_arms/models/MOBL_ARMS_41.osim, commit edc205d70577b3b3af832da2af494d71bf03bedc.
-Its numbers for the thirteen muscles that cross only the glenohumeral joint - the three
-deltoid parts (DELT1 anterior, DELT2 middle, DELT3 posterior), the rotator cuff (SUPSP,
-INFSP, SUBSC, TMIN), pectoralis major (PECM1 clavicular, PECM2-3 sternal), latissimus dorsi
-(LAT1-3), teres major and coracobrachialis; not the biarticular biceps and triceps long
-heads - are kept in ``exokit_sim.musculoskeletal_mobl`` (parameters, the girdle's joints and
-couplings, wrap objects, path points; beside them the values transcribed before for the
-eight the model had, ``PARAMETER_CHECK``), and ``exokit_sim.musculoskeletal_mobl_model``
-rebuilds that part of the model for OpenSim.
+Its numbers for the fourteen muscles that cross the glenohumeral joint - the three deltoid
+parts (DELT1 anterior, DELT2 middle, DELT3 posterior), the rotator cuff (SUPSP, INFSP, SUBSC,
+TMIN), pectoralis major (PECM1 clavicular, PECM2-3 sternal), latissimus dorsi (LAT1-3),
+teres major, coracobrachialis and the long head of triceps (TRIlong; the elbow held at 90
+deg, ``ELBOW_FLEXION_OF_TABLES``); not the two heads of biceps, whose paths run to the
+radius - are kept in ``exokit_sim.musculoskeletal_mobl`` (parameters, the girdle's and the
+elbow's joints and couplings, wrap objects, path points; beside them the values transcribed
+before for the eight the model had, ``PARAMETER_CHECK``), and
+``exokit_sim.musculoskeletal_mobl_model`` rebuilds that part of the model for OpenSim.
 
 The tables were computed with OpenSim 4.6 on it (``python -m exokit_sim.musculoskeletal_shoulder``
 prints them again when ``opensim`` is installed, the optional extra ``exokit[opensim]``),
@@ -28,19 +29,18 @@ path lengths jump at 0: the tables hold the arm-at-side values there.
 Against measured strength: flexion is 70.8 N m at 45 deg (0.8 rad) and 61.5 N m with the arm
 at the side, where young men measure 68.6 and 89.9 N m static ("Dynamic shoulder flexion
 strength for use in occupational risk analysis and clinical assessment", 26 men, KIN-COM,
-seated): 3 % high at 45 deg, 32 % low at the side. Extension is the weak action at the side
-(31.6 N m, 40-52 N m over arm3's 0.3-0.7 rad, 108 N m with the arm raised to 2.0 rad, where
-the sternal pectoralis and latissimus extend): the file's long head of triceps, a shoulder
-extensor, is biarticular and not in the tables.
+seated): 3 % high at 45 deg, 32 % low at the side (biceps, a shoulder flexor, is not in the
+tables). Extension is the weak action at the side (39.1 N m; 47-59 N m over arm3's 0.3-0.7
+rad; 108 N m with the arm raised to 2.0 rad, where the sternal pectoralis and latissimus
+extend).
 
 Before the check (issue 12) the model had eight of these muscles on landmark-placed straight
 paths over a humeral-head sphere, with forces transcribed from memory: peaks 71.3 / 66.2 /
 65.8 / 73.6 N m flexion / extension / abduction / adduction, against 74.0 / 108.1 / 57.3 /
-63.0 now (extension and adduction at the grid's end, 2.0 rad; at 0.5 rad: 73.3 / 43.9 /
-53.3 / 60.6 against 69.8 / 63.4 / 51.7 / 72.9 before). With the file's geometry and only
-those eight, the peaks would be 68.3 / 46.0 / 44.4 / 37.1: the extra five (sternal
-pectoralis, infraspinatus, subscapularis, teres minor) carry much of the extension,
-abduction and adduction.
+67.3 now (extension at the grid's end, 2.0 rad; at 0.5 rad: 73.3 / 51.5 / 53.3 / 64.3
+against 69.8 / 63.4 / 51.7 / 72.9 before). With the file's geometry and only those eight
+the peaks would be 68.3 / 46.0 / 44.4 / 37.1: the other six (sternal pectoralis, the rest
+of the cuff, the long head of triceps) carry much of the extension, abduction and adduction.
 """
 
 from __future__ import annotations
@@ -69,8 +69,8 @@ SHOULDER_FLEXION: tuple[float, ...] = (
 )
 #: Max isometric active shoulder extension torque (sagittal plane) (N m).
 SHOULDER_EXTENSION: tuple[float, ...] = (
-    31.55, 31.55, 31.55, 31.55, 31.55, 35.26, 37.57, 39.61, 41.65, 43.85, 47.96, 52.24, 56.64,
-    61.53, 67.60, 73.60, 79.29, 84.61, 89.70, 91.86, 98.32, 101.93, 100.29, 103.95, 108.06,
+    39.14, 39.14, 39.14, 39.14, 39.14, 42.96, 45.34, 47.40, 49.40, 51.48, 55.38, 59.36, 63.38,
+    67.80, 72.39, 77.75, 82.80, 87.49, 91.97, 93.71, 99.60, 102.13, 100.31, 103.95, 108.06,
 )
 #: Max isometric active shoulder abduction torque (coronal plane) (N m).
 SHOULDER_ABDUCTION: tuple[float, ...] = (
@@ -79,8 +79,8 @@ SHOULDER_ABDUCTION: tuple[float, ...] = (
 )
 #: Max isometric active shoulder adduction torque (coronal plane) (N m).
 SHOULDER_ADDUCTION: tuple[float, ...] = (
-    50.23, 50.23, 50.23, 50.23, 50.23, 52.17, 54.99, 57.35, 59.16, 60.55, 61.52, 62.29, 62.49,
-    62.75, 62.56, 61.52, 60.71, 60.45, 60.56, 60.49, 59.91, 60.02, 60.75, 61.94, 62.98,
+    53.53, 53.53, 53.53, 53.53, 53.53, 55.45, 58.30, 60.75, 62.71, 64.29, 65.47, 66.45, 66.87,
+    67.34, 67.32, 66.40, 65.67, 65.43, 65.49, 65.31, 64.56, 64.43, 64.86, 65.71, 66.36,
 )
 #: Stiffness-weighted moment arms of the four groups over SHOULDER_GRID (m).
 SHOULDER_FLEXOR_ARM: tuple[float, ...] = (
@@ -89,9 +89,9 @@ SHOULDER_FLEXOR_ARM: tuple[float, ...] = (
     0.01909, 0.01653, 0.01467, 0.01361, 0.01330,
 )
 SHOULDER_EXTENSOR_ARM: tuple[float, ...] = (
-    0.01935, 0.01935, 0.01935, 0.01935, 0.01935, 0.02228, 0.02398, 0.02551, 0.02678, 0.02776,
-    0.02794, 0.02873, 0.03014, 0.03185, 0.03347, 0.03550, 0.03775, 0.04004, 0.04261, 0.04483,
-    0.04607, 0.04742, 0.04791, 0.04879, 0.04922,
+    0.01869, 0.01869, 0.01869, 0.01869, 0.01869, 0.02131, 0.02292, 0.02440, 0.02568, 0.02672,
+    0.02709, 0.02798, 0.02940, 0.03110, 0.03281, 0.03485, 0.03712, 0.03947, 0.04211, 0.04441,
+    0.04578, 0.04737, 0.04791, 0.04879, 0.04922,
 )
 SHOULDER_ABDUCTOR_ARM: tuple[float, ...] = (
     0.01843, 0.01843, 0.01843, 0.01843, 0.01843, 0.01988, 0.02088, 0.02159, 0.02204, 0.02227,
@@ -99,9 +99,9 @@ SHOULDER_ABDUCTOR_ARM: tuple[float, ...] = (
     0.02143, 0.02379, 0.02601, 0.02804, 0.03001,
 )
 SHOULDER_ADDUCTOR_ARM: tuple[float, ...] = (
-    0.02951, 0.02951, 0.02951, 0.02951, 0.02951, 0.02988, 0.02976, 0.02990, 0.03026, 0.03073,
-    0.03129, 0.03184, 0.03206, 0.03179, 0.03159, 0.03160, 0.03156, 0.03128, 0.03084, 0.03055,
-    0.03021, 0.02994, 0.02936, 0.02866, 0.02813,
+    0.02812, 0.02812, 0.02812, 0.02812, 0.02812, 0.02853, 0.02848, 0.02865, 0.02900, 0.02945,
+    0.02997, 0.03048, 0.03068, 0.03044, 0.03027, 0.03029, 0.03029, 0.03008, 0.02975, 0.02956,
+    0.02932, 0.02915, 0.02869, 0.02810, 0.02767,
 )
 # fmt: on
 

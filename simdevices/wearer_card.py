@@ -231,11 +231,25 @@ class CardLine:
 # ---------------------------------------------------------------- sEMG statistics
 
 
-def recording_stats(x: np.ndarray, fs: float) -> dict[str, float | None]:
-    """The card's sEMG measures of one raw channel (V), processed as emg_measures says."""
+def active_envelope_cv(y: np.ndarray, fs: float) -> float:
+    """SD / mean of the 6 Hz envelope over the active samples (``emg_measures.active_mask``)
+    of conditioned ``y``: how much the envelope varies while the muscle works. Over the
+    whole record the CV is mostly the on/off pattern of the task (the recordings' bursts
+    between rests give 0.8-1.9 whatever the signal within a burst), so it compares tasks,
+    not signals; within the active samples both sides are contractions."""
+    e = M.envelope(y, fs)
+    act = M.active_mask(y, fs)
+    return float(np.std(e[act]) / np.mean(e[act]))
+
+
+def recording_stats(x: np.ndarray, fs: float, rest: slice | None = None) -> dict[str, float | None]:
+    """The card's sEMG measures of one raw channel (V), processed as emg_measures says.
+    ``rest``: the samples where the protocol rests, for the rest floor (default: the whole
+    record, as for the recordings, whose 5th-percentile window lies in their rests: 13-88 %
+    of their 100 ms windows are within twice of it)."""
     y = M.condition(x, fs)
     k, r = M.window_kurtosis(y, fs)
-    floor = M.rest_floor(y, fs)
+    floor = M.rest_floor(y if rest is None else y[rest], fs)
     rel = r / np.percentile(r, 99)
 
     def kclass(lo_hi: tuple[float, float]) -> float | None:
@@ -247,7 +261,7 @@ def recording_stats(x: np.ndarray, fs: float) -> dict[str, float | None]:
         "median_frequency_Hz": M.median_frequency_active(y, fs),
         "kurtosis_low": kclass(LOW),
         "kurtosis_high": kclass(HIGH),
-        "envelope_cv": M.envelope_cv(y, fs),
+        "envelope_cv": active_envelope_cv(y, fs),
         "power_above_450Hz_pct": M.power_above(x, fs, 450.0) * 100.0,
         "line_50Hz_dB": M.line_db(x, fs, 50.0),
     }
@@ -425,7 +439,9 @@ def _rig_lines(rig: str, seed: int, refs: dict[str, dict[str, Any]]) -> list[Car
 
     # sEMG lines: the main agonist over the whole protocol
     a_main = w.limb.pairs[j][0]
-    st = recording_stats(x[:, a_main], FS)
+    # the rest floor where the protocol rests: the 3 s of full support (the manifest's
+    # rests between trials are unsupported, the wearer holds its load through them)
+    st = recording_stats(x[:, a_main], FS, rest=slice(t_support, t_hold))
     units = {
         "rest_floor_uV": "uV",
         "median_frequency_Hz": "Hz",
@@ -435,17 +451,27 @@ def _rig_lines(rig: str, seed: int, refs: dict[str, dict[str, Any]]) -> list[Car
         "power_above_450Hz_pct": "%",
         "line_50Hz_dB": "dB",
     }
+    where = {
+        "rest_floor_uV": (
+            ", supported rest",
+            "; ours over the 3 s of support, theirs in their rests",
+        ),
+        "envelope_cv": (", active samples", "; both over the active samples"),
+    }
     for key, unit in units.items():
         r = refs[key]
+        tag, note = where.get(key, ("", ""))
         lines.append(
             CardLine(
                 rig,
-                f"sEMG {key} ({w.muscles[a_main]})",
+                f"sEMG {key} ({w.muscles[a_main]}{tag})",
                 st[key],
                 unit,
                 r["lo"],
                 r["hi"],
-                "real recordings: " + ", ".join(f"{n} {v:.3g}" for n, v in r["recordings"].items()),
+                "real recordings: "
+                + ", ".join(f"{n} {v:.3g}" for n, v in r["recordings"].items())
+                + note,
             )
         )
     # %MVC unassisted during the trials, per agonist, beside what the task's net muscle
@@ -517,17 +543,6 @@ def _rig_lines(rig: str, seed: int, refs: dict[str, dict[str, Any]]) -> list[Car
             "s",
             *RELAX,
             {"before_uV": before * 1e6, "supported_uV": after * 1e6},
-        )
-    )
-    lines.append(
-        CardLine(
-            rig,
-            f"rest floor when supported ({w.muscles[a_main]})",
-            after * 1e6,
-            "uV",
-            refs["rest_floor_uV"]["lo"],
-            refs["rest_floor_uV"]["hi"],
-            "real recordings' 100 ms RMS p5, widened 25 %",
         )
     )
     # impedance of the main joint

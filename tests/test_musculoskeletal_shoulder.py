@@ -70,7 +70,7 @@ def test_parameters_are_the_mobl_arms_files() -> None:
     assert rows[("LAT", "F0")][1] == pytest.approx(797.0)
     assert set(SHOULDER_MUSCLE_PATHS) == set(MOBL_ARMS_MUSCLES)
     # the eight, and the file's other glenohumeral muscles
-    extra = {"PECM2", "PECM3", "INFSP", "SUBSC", "TMIN"}
+    extra = {"PECM2", "PECM3", "INFSP", "SUBSC", "TMIN", "TRIlong"}
     assert (
         set(MOBL_ARMS_MUSCLES)
         == (set(TRANSCRIBED_2005) - {"LAT"})
@@ -84,9 +84,9 @@ def test_parameters_are_the_mobl_arms_files() -> None:
 
 
 def test_the_rebuilt_model_carries_the_files_numbers(tmp_path: Path) -> None:
-    """The OpenSim XML written from the kept numbers has the fifteen muscles with the file's
+    """The OpenSim XML written from the kept numbers has the sixteen muscles with the file's
     four parameters each, every path point and wrap of their paths, the wrap objects on
-    their bodies, and the seven girdle / glenohumeral joints."""
+    their bodies, and the seven girdle / glenohumeral joints and the elbow."""
     root = ET.parse(write_shoulder_osim(tmp_path / "s.osim")).getroot()
     muscles = {m.get("name"): m for m in root.iter("Millard2012EquilibriumMuscle")}
     assert set(muscles) == set(MOBL_ARMS_MUSCLES)
@@ -108,7 +108,7 @@ def test_the_rebuilt_model_carries_the_files_numbers(tmp_path: Path) -> None:
     for body in root.iter("Body"):
         have = {w.get("name") for w in body.find("WrapObjectSet/objects")}
         assert have == {n for n, s in SHOULDER_WRAPS.items() if s[0] == body.get("name")}
-    assert len(list(root.iter("CustomJoint"))) == 7
+    assert len(list(root.iter("CustomJoint"))) == 8
 
 
 def test_girdle_follows_elevation_as_the_file_couples_it() -> None:
@@ -170,11 +170,11 @@ def test_flexion_strength_against_measured_men() -> None:
 
 def test_tables_drive_the_wearer() -> None:
     """S1's four lumped shoulder muscles follow the tables exactly (no per-rig factor) and
-    its strengths are their peaks: 74.0 flexion, 108.1 extension, 57.3 abduction, 63.0
-    adduction N m (extension and adduction at 2.0 rad)."""
+    its strengths are their peaks: 74.0 flexion, 108.1 extension (at 2.0 rad), 57.3
+    abduction, 67.3 adduction N m."""
     mt = max_torques(get_subject("S1"))
     assert [round(mt[f"shoulder_{k}"], 2) for k in ("flexion", "extension")] == [74.0, 108.06]
-    assert [round(mt[f"shoulder_{k}"], 2) for k in ("abduction", "adduction")] == [57.3, 62.98]
+    assert [round(mt[f"shoulder_{k}"], 2) for k in ("abduction", "adduction")] == [57.3, 67.34]
     mus = {m.name: m for m in arm3_limb(get_subject("S1")).muscles}
     for name, table in (
         ("medial_deltoid", SHOULDER_ABDUCTION),

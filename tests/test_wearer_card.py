@@ -3,12 +3,16 @@
 Reference statistics of the recordings in ../shared/data/emg, processed by
 exokit_sim.emg_measures (band-pass 20-450 Hz zero-phase, 100 ms RMS p5, Welch median
 frequency of the active samples, 250 ms Pearson kurtosis by effort class = window RMS over
-the record's 99th percentile, 6 Hz envelope CV, Welch power above 450 Hz, 50 Hz line):
+the record's 99th percentile, 6 Hz envelope CV over the active samples, Welch power above
+450 Hz, 50 Hz line):
 
     recording        floor uV  MDF Hz  kurt low  kurt high  env CV  >450 Hz %  50 Hz dB
-    emg_bursts         4.60     77.9     7.28      5.18     1.254    0.215      0.12
-    emg_fatigue        3.74     64.0     3.96      2.83     0.781    0.055      0.39
-    biosppy_emg_1      3.40     89.0     5.08      4.13     1.945    (15.2: unfiltered ADC)
+    emg_bursts         4.60     77.9     7.28      5.18     0.416    0.215      0.12
+    emg_fatigue        3.74     64.0     3.96      2.83     0.195    0.055      0.39
+    biosppy_emg_1      3.40     89.0     5.08      4.13     1.226    (15.2: unfiltered ADC)
+
+(Over the whole record the envelope CVs are 1.254 / 0.781 / 1.945: mostly the recordings'
+alternation of bursts and rest.)
 
 The median frequencies agree within 1 Hz with tests/test_semg.py's table (77.7 / 63.7 /
 89.5 Hz, the same Welch estimate without the zero-phase band-pass).
@@ -32,7 +36,7 @@ KNOWN = {
         "median_frequency_Hz": 77.9,
         "kurtosis_low": 7.28,
         "kurtosis_high": 5.18,
-        "envelope_cv": 1.254,
+        "envelope_cv": 0.416,
         "power_above_450Hz_pct": 0.215,
         "line_50Hz_dB": 0.12,
     },
@@ -41,7 +45,7 @@ KNOWN = {
         "median_frequency_Hz": 64.0,
         "kurtosis_low": 3.96,
         "kurtosis_high": 2.83,
-        "envelope_cv": 0.781,
+        "envelope_cv": 0.195,
         "power_above_450Hz_pct": 0.055,
         "line_50Hz_dB": 0.39,
     },
@@ -50,7 +54,7 @@ KNOWN = {
         "median_frequency_Hz": 89.0,
         "kurtosis_low": 5.08,
         "kurtosis_high": 4.13,
-        "envelope_cv": 1.945,
+        "envelope_cv": 1.226,
     },
 }
 TOL = {
@@ -75,7 +79,7 @@ def test_reference_statistics_of_the_real_recordings() -> None:
     # ranges: min..max, the floor and median frequency widened 25 % either side
     assert refs["rest_floor_uV"]["lo"] == pytest.approx(0.75 * 3.40, abs=0.05)
     assert refs["rest_floor_uV"]["hi"] == pytest.approx(1.25 * 4.60, abs=0.07)
-    assert refs["envelope_cv"]["lo"] == pytest.approx(0.781, abs=0.005)
+    assert refs["envelope_cv"]["lo"] == pytest.approx(0.195, abs=0.005)
     # the unfiltered biosppy ADC is left out of the roll-off and mains bounds
     assert "biosppy_emg_1" not in refs["power_above_450Hz_pct"]["recordings"]
     assert refs["power_above_450Hz_pct"]["lo"] is None
@@ -97,7 +101,10 @@ def test_synthetic_signal_measured_like_a_recording() -> None:
     assert s["power_above_450Hz_pct"] < 0.1
     assert 72.0 < s["median_frequency_Hz"] < 108.0  # Krivickas et al. 1998: 90 +- 18 Hz
     y = M.condition(a, fs)
-    assert M.envelope_cv(y, fs) == pytest.approx(s["envelope_cv"])
+    act = M.active_mask(y, fs)
+    e = M.envelope(y, fs)
+    assert np.std(e[act]) / np.mean(e[act]) == pytest.approx(s["envelope_cv"])
+    assert s["envelope_cv"] < M.envelope_cv(y, fs)  # the rest and the swings are left out
 
 
 def test_smith_two_state_washout() -> None:
