@@ -28,7 +28,8 @@ Pieces (docs/models.md sections B, C, D; papers seed 000, 001, 003), one module 
             that decays with practice + terms rising with filtered visual error and with
             haptic surprise (felt cuff torque minus the torque learned to be expected at that
             moment, minus a 0.5 s habituating offset, so steady pushes stop surprising and
-            irregular ones do not; response to unpredictable forces, docs/models.md B4);
+            irregular ones do not; response to unpredictable forces, docs/models.md B4), in
+            trials only (at rest a support's unloading meets the unloading reflex);
 
   Reciprocal activation: the net command tau_ff + tau_fb goes to the muscle of its sign; the
   antagonist gets cc plus ``coactivation_ratio`` x the agonist's activation (the load-
@@ -561,12 +562,19 @@ class Wearer:
             flb = fl_fn[ib](s_ll[j])
             flb = (flb if flb > 0.2 else 0.2) * tb
             # The learned co-contraction is part of the task's feedforward (Franklin et al.
-            # 2008): applied in trials, not while resting or supported between them.
+            # 2008): applied in trials, not while resting or supported between them. So is
+            # the stiffening against haptic surprise: it guards a task against unexpected
+            # dynamics; a limb at rest that a support unloads answers with the unloading
+            # reflex, a silent period of the agonist 40-60 ms later (Angel, Eppler & Iannone
+            # 1965, J Physiol 180:864), not with co-contraction.
             cc = (
                 s.cc_floor
-                + (self._cc_extra[j] if in_trial else 0.0)
+                + (
+                    self._cc_extra[j] + s.cc_within_surprise_gain * sbar[j] / ta
+                    if in_trial
+                    else 0.0
+                )
                 + s.cc_within_error_gain * ebar[j]
-                + s.cc_within_surprise_gain * sbar[j] / ta
             )
             if cc > s.cc_max:
                 cc = s.cc_max

@@ -152,10 +152,16 @@ def sweep() -> tuple[np.ndarray, np.ndarray]:
 
 def test_arm3_gain_sweep_trades_emg_for_overshoot(sweep):
     """Seed 001 Figs. 4-6: a higher assistive gain lowers the agonist's EMG and raises the
-    overshoot of its joint."""
+    overshoot of its joint. With MoBL-ARMS's shoulder muscles (issue 12) the shoulder-FE
+    agonist's EMG falls up to K = 90 and not beyond: at K = 130 the FE hold oscillation
+    (characterised below) costs more than the assistance saves (S1, seed 0: EMG_n 0.336 /
+    0.315 / 0.269 / 0.287 at K = 25 / 55 / 90 / 130); shoulder AA and the elbow keep
+    falling."""
     over, emg = sweep
-    assert np.all(np.diff(emg, axis=0) < 0), emg  # EMG falls with every gain step
-    assert np.all(emg[-1] <= 0.8 * emg[0]), emg
+    assert np.all(np.diff(emg[:3], axis=0) < 0), emg  # EMG falls with every step to K = 90
+    assert np.all(np.diff(emg[:, [0, 2]], axis=0) < 0), emg  # AA, elbow: up to K = 130
+    assert np.all(emg[-1, [0, 2]] <= 0.8 * emg[0, [0, 2]]), emg
+    assert emg[-1, 1] < emg[0, 1] and emg[2, 1] <= 0.85 * emg[0, 1], emg
     assert np.all(np.diff(over[:3], axis=0) > 0), over  # rises up to K = 90 ...
     # ... and the high gains overshoot more. Not 2x everywhere: with the reciprocal wearer
     # the lowest gain already starts the hold oscillation characterised below, which sets
