@@ -85,9 +85,12 @@ RELAX = (
 )
 IMPEDANCE = (
     12.0,
-    38.0,
-    "elbow stiffness during intentional tracking ~25 N m/rad "
-    "(Viviani, Soechting & Terzuolo 1976, docs/models.md D5), +-50 %",
+    None,
+    "a lower bound: elbow stiffness during intentional sinusoidal tracking is ~25 N m/rad "
+    "(Viviani, Soechting & Terzuolo 1976, J Physiol Paris 72:45, resonance at 0.8 Hz; "
+    "docs/models.md D5), -50 %, and posture is stiffer than movement (Bennett et al. 1992, "
+    "Exp Brain Res 88:433: peak stiffness in movement below the lowest in posture); no "
+    "value for a static hold against a load 150-350 ms after a step was found",
 )
 #: Published max isometric joint torques for the task-torque %MVC reference: action -> sex ->
 #: (weakest, strongest plausible strength in N m, or None where the source bounds one side
