@@ -1,7 +1,8 @@
 """Shoulder-muscle parameters of the MoBL-ARMS upper-limb model, as numbers read from its file.
 
 Source [V]: OpenSim model ``MOBL_ARMS_41.osim`` (MoBL-ARMS 4.1, the dynamic upper-limb model
-of Saul et al., Comput Methods Biomech Biomed Engin 18:1445, 2015, built on Holzbaur, Murray
+of Saul et al., Comput Methods Biomech Biomed Engin 18:1445, 2015 [R; the file credits
+"Comp Meth Biomech Biomed Eng 2014"], built on Holzbaur, Murray
 & Delp, Ann Biomed Eng 33:829, 2005; credits in the file: K. R. Saul, W. M. Murray, C. M.
 Goehler, M. Daly, M. E. Vidt, D. L. Crouch), the copy in repository ``aikkala/user-in-the-box``,
 path ``UIB/envs/mobl_arms/models/MOBL_ARMS_41.osim``, commit

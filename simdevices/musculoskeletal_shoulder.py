@@ -1,8 +1,9 @@
 """The shoulder torque-angle tables behind arm3's lumped shoulder agonists and antagonists.
 
-Source [V]: MoBL-ARMS 4.1 (Saul et al., Comput Methods Biomech Biomed Engin 18:1445, 2015,
-built on Holzbaur, Murray & Delp, Ann Biomed Eng 33:829, 2005 - the model OpenSim's Arm26 is
-cut from), its file ``MOBL_ARMS_41.osim`` in repository aikkala/user-in-the-box, path
+Source [V]: MoBL-ARMS 4.1 (Saul et al., Comput Methods Biomech Biomed Engin 18:1445, 2015
+[R; the file credits "Comp Meth Biomech Biomed Eng 2014"], built on Holzbaur, Murray &
+Delp, Ann Biomed Eng 33:829, 2005 - the model OpenSim's Arm26 is cut from), its file
+``MOBL_ARMS_41.osim`` in repository aikkala/user-in-the-box, path
 UIB/envs/mobl_arms/models/MOBL_ARMS_41.osim, commit edc205d70577b3b3af832da2af494d71bf03bedc.
 Its numbers for the fourteen muscles that cross the glenohumeral joint - the three deltoid
 parts (DELT1 anterior, DELT2 middle, DELT3 posterior), the rotator cuff (SUPSP, INFSP, SUBSC,
