@@ -20,7 +20,9 @@ dA = −A (dS + dΛ) A,  d log|R| = tr((D R⁻¹) dS) + tr(P dD),  dP = R⁻¹ d
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -47,7 +49,10 @@ def _diag(v: np.ndarray) -> np.ndarray:
 def _chol_logdet_inv(mats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """log|M| and M⁻¹ (by Cholesky) of a stack of symmetric positive definite matrices
     (…, D, D).  Up to 4 matrices go one by one through LAPACK's potrf/potri (3 + 10 µs each,
-    measured, against 20 + 23 µs for one ``np.linalg`` cholesky + inv call), more batched."""
+    measured, against 20 + 23 µs for one ``np.linalg`` cholesky + inv call), more batched.
+    The one-by-one log|M| is 2 log Π_k L_kk in Python floats (≈ 0.3 µs against 5 µs for
+    numpy's log-sum on a 5-vector; every M here is I + a PSD matrix, so L_kk ≥ 1 and the
+    product cannot underflow)."""
     flat = mats.reshape(-1, mats.shape[-2], mats.shape[-1])
     if flat.shape[0] > 4:
         lo = np.linalg.cholesky(flat)
@@ -57,15 +62,18 @@ def _chol_logdet_inv(mats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     else:
         logdet = np.empty(flat.shape[0])
         inv = np.empty_like(flat)
+        step = flat.shape[-1] + 1  # the diagonal's stride in .flat
         for k, mat in enumerate(flat):
-            lo, info = _potrf(mat, lower=1)
+            lo, info = _potrf(mat, lower=1)  # upper triangle zeroed (clean=1)
             if info != 0:
                 raise np.linalg.LinAlgError("Matrix is not positive definite")
-            logdet[k] = 2.0 * np.log(np.diagonal(lo)).sum()
-            low, info = _potri(lo, lower=1)  # lower triangle of M⁻¹
+            logdet[k] = 2.0 * math.log(math.prod(lo.diagonal().tolist()))
+            low, info = _potri(lo, lower=1)  # lower triangle of M⁻¹, upper still zero
             if info != 0:
                 raise np.linalg.LinAlgError("Matrix is singular")
-            inv[k] = np.tril(low) + np.tril(low, -1).T
+            sym = inv[k]
+            np.add(low, low.T, out=sym)
+            sym.flat[::step] = low.flat[::step]
     return logdet.reshape(mats.shape[:-2]), inv.reshape(mats.shape)
 
 
@@ -82,18 +90,52 @@ class GpArrays:
     k_inv: np.ndarray | None = None
     noise_var: np.ndarray | None = None
     w_diag: np.ndarray | None = None
-    _scratch: np.ndarray | None = None
+    _scratch: tuple | None = None
+    _const: dict | None = None
 
     def __post_init__(self) -> None:
         if self.k_inv is not None and self.w_diag is None:
             self.w_diag = self.beta[:, :, None] * self.beta[:, None, :] - self.k_inv
 
-    def scratch(self, n: int) -> np.ndarray:
-        """A reused (n, n) buffer (a fresh one per step costs page faults); so one instance
-        must not be used by two threads at once."""
-        if self._scratch is None or self._scratch.shape != (n, n):
-            self._scratch = np.empty((n, n))
+    def scratch(self, n: int, rows: int) -> tuple[np.ndarray, torch.Tensor, torch.Tensor]:
+        """A reused (n, n) buffer (a fresh one per step costs page faults), the same memory
+        as a tensor, and a reused (P, D + 1, n) tensor of products; so one instance must
+        not be used by two threads at once."""
+        shape = (self.beta.shape[0] * (self.beta.shape[0] + 1) // 2, rows, n)
+        if self._scratch is None or self._scratch[0].shape != (n, n):
+            buf = np.empty((n, n))
+            self._scratch = (buf, torch.from_numpy(buf), torch.empty(shape, dtype=torch.float64))
         return self._scratch
+
+    def const(self) -> dict:
+        """What every step's moments use of the hyper-parameters alone, formed once:
+        Λ, λ, ℓ⁻¹, log σ_f², the output pairs a <= b and their λ_a, λ_b, λ_a + λ_b."""
+        if self._const is None:
+            e, d = self.lengthscales.shape
+            pairs = _pairs(e)
+            ia = np.array([a for a, _ in pairs])
+            ib = np.array([b for _, b in pairs])
+            lam_big = self.lengthscales**2
+            lam = 1.0 / lam_big
+            dd = lam[ia] + lam[ib]
+            self._const = {
+                "lam_big": lam_big,
+                "lam": lam,
+                "inv_ell": 1.0 / self.lengthscales,
+                "log_sf2": np.log(self.signal_var),
+                "pairs": pairs,
+                "ia": ia,
+                "ib": ib,
+                "off": ia != ib,
+                "lam_a": lam[ia],
+                "lam_b": lam[ib],
+                "diag_lam_a": _diag(lam[ia]),
+                "diag_lam_b": _diag(lam[ib]),
+                "dd": dd,
+                "sq": np.sqrt(dd),
+                "eye": np.eye(d),
+            }
+        return self._const
 
     @classmethod
     def from_model(cls, model) -> GpArrays:
@@ -121,7 +163,8 @@ def _pair_sums_small(
     the policy GP, whose data and weights get gradients too)."""
     logq = left @ np.swapaxes(right, 1, 2)
     qm = np.exp(np.where(np.array(floor)[:, None, None], np.maximum(logq, _LOG_Q_MIN), logq))
-    w = gp.beta[[a for a, _ in pairs]][:, :, None] * gp.beta[[b for _, b in pairs]][:, None, :]
+    cst = gp.const()
+    w = gp.beta[cst["ia"]][:, :, None] * gp.beta[cst["ib"]][:, None, :]
     if gp.w_diag is not None:
         for k, (a, b) in enumerate(pairs):
             if a == b:
@@ -141,14 +184,14 @@ def _pair_sums_large(
     torch.mm on the numpy memory (40 and 49 µs against numpy's 53 and 73 µs); exp in numpy
     (58 µs; torch's exp_ was 400 µs)."""
     n, d = nu.shape
-    buf = gp.scratch(n)
-    tbuf = torch.from_numpy(buf)
-    tleft, tright = torch.from_numpy(left), torch.from_numpy(right)
-    nu1t = np.concatenate([nu, np.ones((n, 1))], 1).T  # [ν, 1]ᵀ (D + 1, n)
-    bnu1t = torch.from_numpy(nu1t[None] * gp.beta[:, None, :])  # [β_a ∘ ν, β_a]ᵀ
-    tnu1t = torch.from_numpy(np.ascontiguousarray(nu1t))
-    mrow = torch.empty((len(pairs), d + 1, n), dtype=torch.float64)
+    buf, tbuf, mrow = gp.scratch(n, d + 1)
     mrow_np = mrow.numpy()
+    tleft, tright = torch.from_numpy(left), torch.from_numpy(right)
+    nu1t = np.empty((d + 1, n))  # [ν, 1]ᵀ
+    nu1t[:d] = nu.T
+    nu1t[d] = 1.0
+    bnu1t = torch.from_numpy(nu1t[None] * gp.beta[:, None, :])  # [β_a ∘ ν, β_a]ᵀ
+    tnu1t = torch.from_numpy(nu1t)
     rho = np.empty((len(pairs), n))
     kappa = np.empty((len(pairs), n))
     for k, (a, b) in enumerate(pairs):
@@ -167,9 +210,8 @@ def _pair_sums_large(
             rho[k] = mrow_np[k, d]
             np.matmul(buf, gp.beta[a], out=kappa[k])  # Qᵀ β_a
     # for a != b: ρ = β_a ∘ Q β_b, κ = β_b ∘ Qᵀ β_a, νᵀ G ν = (β_a ∘ ν)ᵀ (Q (β_b ∘ ν))
-    ia = np.array([a for a, _ in pairs])
-    ib = np.array([b for _, b in pairs])
-    off = ia != ib
+    cst = gp.const()
+    ia, ib, off = cst["ia"], cst["ib"], cst["off"]
     ba = np.where(off[:, None], gp.beta[ia], 1.0)  # (P, n)
     rho *= ba
     kappa = np.where(off[:, None], gp.beta[ib] * kappa, rho)
@@ -189,13 +231,12 @@ def se_moments_fwd(
     e = gp.beta.shape[0]
     s = _sym(s)
     nu = gp.x - m  # (n, D)
-    lam_big = gp.lengthscales**2  # Λ (E, D)
-    lam = 1.0 / lam_big  # λ = diag Λ⁻¹
-    inv_ell = 1.0 / gp.lengthscales
-    log_sf2 = np.log(gp.signal_var)
+    cst = gp.const()
+    lam_big, lam = cst["lam_big"], cst["lam"]  # Λ (E, D), λ = diag Λ⁻¹
+    inv_ell, log_sf2 = cst["inv_ell"], cst["log_sf2"]
 
     # ---- mean and input-output covariance: log q_ai = log σ_f² − ½ log|B_a| − ½ ν_iᵀ A_a ν_i
-    bmat = inv_ell[:, :, None] * s[None] * inv_ell[:, None, :] + np.eye(d)  # B = Λ^-½SΛ^-½ + I
+    bmat = inv_ell[:, :, None] * s[None] * inv_ell[:, None, :] + cst["eye"]  # B = Λ^-½SΛ^-½ + I
     logdet_b, b_inv = _chol_logdet_inv(bmat)
     amat = _sym(inv_ell[:, :, None] * b_inv * inv_ell[:, None, :])  # A = (S + Λ)⁻¹
     t_l = nu[None] @ amat  # A_a ν_i (E, n, D)
@@ -208,21 +249,18 @@ def se_moments_fwd(
     cov_in_out = s @ ar.T  # (D, E)
 
     # ---- E[f_a f_b], pairs a <= b: geometry of all pairs batched
-    pairs = _pairs(e)
-    ia = np.array([a for a, _ in pairs])
-    ib = np.array([b for _, b in pairs])
-    dd = lam[ia] + lam[ib]  # diag(Λ_a⁻¹ + Λ_b⁻¹) (P, D)
-    sq = np.sqrt(dd)
-    logdet_r, g_inv = _chol_logdet_inv(sq[:, :, None] * s[None] * sq[:, None, :] + np.eye(d))
+    pairs, ia, ib = cst["pairs"], cst["ia"], cst["ib"]
+    dd, sq = cst["dd"], cst["sq"]  # diag(Λ_a⁻¹ + Λ_b⁻¹) (P, D) and its square root
+    logdet_r, g_inv = _chol_logdet_inv(sq[:, :, None] * s[None] * sq[:, None, :] + cst["eye"])
     r_inv = g_inv * (sq[:, None, :] / sq[:, :, None])  # G = I + D^½ S D^½
     pmat = _sym(r_inv @ s)  # P = R⁻¹ S, R⁻¹ = D^-½ G⁻¹ D^½
     # log Q_ij = ua_i + vb_j + ν_iᵀ C ν_j (z = Λa⁻¹ν_i + Λb⁻¹ν_j in ½ zᵀ P z) with
     # C = Λa⁻¹ P Λb⁻¹ and ua, vb quadratic forms (log k included) on φ_i = vec(ν_i ν_iᵀ):
     # three matmuls for all pairs, no (P, n, D) products
-    lam_a, lam_b = lam[ia], lam[ib]
+    lam_a, lam_b = cst["lam_a"], cst["lam_b"]
     cmat = lam_a[:, :, None] * pmat * lam_b[:, None, :]
-    qa = 0.5 * (lam_a[:, :, None] * pmat * lam_a[:, None, :] - _diag(lam_a))
-    qb = 0.5 * (lam_b[:, :, None] * pmat * lam_b[:, None, :] - _diag(lam_b))
+    qa = 0.5 * (lam_a[:, :, None] * pmat * lam_a[:, None, :] - cst["diag_lam_a"])
+    qb = 0.5 * (lam_b[:, :, None] * pmat * lam_b[:, None, :] - cst["diag_lam_b"])
     p_n = len(pairs)
     phi = (nu[:, :, None] * nu[:, None, :]).reshape(n, d * d)
     quad = phi @ np.concatenate([qa.reshape(p_n, d * d), qb.reshape(p_n, d * d)]).T
@@ -301,9 +339,10 @@ def se_moments_bwd(
     # all pairs batched (ρ = ∂/∂ua, κ = ∂/∂vb, νᵀ G ν, each linear in G, scaled by it)
     pairs, blocks = cache["pairs"], cache["blocks"]
     ia, ib = cache["ia"], cache["ib"]
-    ge = g_sig[ia, ib] * np.where(ia == ib, 1.0, 2.0)  # (P,)
+    cst = gp.const()
+    ge = g_sig[ia, ib] * np.where(cst["off"], 2.0, 1.0)  # (P,)
     dd, r_inv, pmat = cache["dd"], cache["r_inv"], cache["pmat"]
-    lam_a, lam_b = lam[ia], lam[ib]
+    lam_a, lam_b = cst["lam_a"], cst["lam_b"]
     rho, kappa = ge[:, None] * blocks["rho"], ge[:, None] * blocks["kappa"]
     ngn = ge[:, None, None] * blocks["ngn"]
     p_n = len(pairs)
@@ -366,17 +405,26 @@ def se_moments_bwd(
 
 
 # ------------------------------------------------------------- squashing (eq. 13)
+@lru_cache(maxsize=16)
+def _squash_maps(f: int, u_max: float, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """u_max/2 (F,), the frequencies A (K F, F) and the weights W (F, K F) of u = (u_max/2)
+    (1 + W sin(A ũ)), built once per (F, u_max, squash) and read-only."""
+    terms = SINE_TERMS[kind]
+    half = 0.5 * u_max * np.ones(f)
+    eye = np.eye(f)
+    amat = np.concatenate([freq * eye for freq, _ in terms], 0)
+    wmat = half[:, None] * np.concatenate([wt * eye for _, wt in terms], 1)
+    for arr in (half, amat, wmat):
+        arr.flags.writeable = False
+    return half, amat, wmat
+
+
 def squash_fwd(
     m: np.ndarray, s: np.ndarray, u_max: float, kind: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Mean (F,), covariance (F, F) and G = E[∂u/∂ũ] (F, F) of u = (u_max/2)(1 + Σ_k w_k
     sin(a_k ũ)) for ũ ~ N(m, S) (``gSat``/``gSin``; moment_matching.squash_moments)."""
-    terms = SINE_TERMS[kind]
-    f = m.shape[0]
-    half = 0.5 * u_max * np.ones(f)
-    eye = np.eye(f)
-    amat = np.concatenate([freq * eye for freq, _ in terms], 0)  # (K F, F)
-    wmat = half[:, None] * np.concatenate([wt * eye for _, wt in terms], 1)  # (F, K F)
+    half, amat, wmat = _squash_maps(m.shape[0], float(u_max), kind)
     mz = amat @ m
     sz = amat @ s @ amat.T
     vz = np.diagonal(sz).copy()
