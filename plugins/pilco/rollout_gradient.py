@@ -133,6 +133,7 @@ class GpArrays:
                 "diag_lam_b": _diag(lam[ib]),
                 "dd": dd,
                 "sq": np.sqrt(dd),
+                "scale": np.concatenate([1.0 / self.lengthscales, np.sqrt(dd)]),
                 "eye": np.eye(d),
             }
         return self._const
@@ -236,8 +237,12 @@ def se_moments_fwd(
     inv_ell, log_sf2 = cst["inv_ell"], cst["log_sf2"]
 
     # ---- mean and input-output covariance: log q_ai = log σ_f² − ½ log|B_a| − ½ ν_iᵀ A_a ν_i
-    bmat = inv_ell[:, :, None] * s[None] * inv_ell[:, None, :] + cst["eye"]  # B = Λ^-½SΛ^-½ + I
-    logdet_b, b_inv = _chol_logdet_inv(bmat)
+    # one Cholesky call for B_a = Λ_a^-½ S Λ_a^-½ + I and the pairs' G = I + D^½ S D^½ below
+    scale = cst["scale"]  # [ℓ_a⁻¹; (λ_a + λ_b)^½] (E + P, D)
+    logdet_all, inv_all = _chol_logdet_inv(
+        scale[:, :, None] * s[None] * scale[:, None, :] + cst["eye"]
+    )
+    logdet_b, b_inv = logdet_all[:e], inv_all[:e]
     amat = _sym(inv_ell[:, :, None] * b_inv * inv_ell[:, None, :])  # A = (S + Λ)⁻¹
     t_l = nu[None] @ amat  # A_a ν_i (E, n, D)
     lq = log_sf2[:, None] - 0.5 * logdet_b[:, None] - 0.5 * (t_l * nu[None]).sum(-1)
@@ -251,7 +256,7 @@ def se_moments_fwd(
     # ---- E[f_a f_b], pairs a <= b: geometry of all pairs batched
     pairs, ia, ib = cst["pairs"], cst["ia"], cst["ib"]
     dd, sq = cst["dd"], cst["sq"]  # diag(Λ_a⁻¹ + Λ_b⁻¹) (P, D) and its square root
-    logdet_r, g_inv = _chol_logdet_inv(sq[:, :, None] * s[None] * sq[:, None, :] + cst["eye"])
+    logdet_r, g_inv = logdet_all[e:], inv_all[e:]
     r_inv = g_inv * (sq[:, None, :] / sq[:, :, None])  # G = I + D^½ S D^½
     pmat = _sym(r_inv @ s)  # P = R⁻¹ S, R⁻¹ = D^-½ G⁻¹ D^½
     # log Q_ij = ua_i + vb_j + ν_iᵀ C ν_j (z = Λa⁻¹ν_i + Λb⁻¹ν_j in ½ zᵀ P z) with
