@@ -122,9 +122,11 @@ components:
       state_scale: [1.0, 1.0, 1000.0, 1000.0]   # EMG envelope V -> mV
       u_max: 0.65
       horizon: 20
-      # PILCO's budget is 150 line searches (the learner's default); 150 take ≈ 59 s CPU per
-      # search on this 2-core machine (BENCHMARKS.md, issue 14), so this sim manifest keeps
-      # 20 to stay within the 10 s per-trial goal: a stated deviation (see learner.py).
+      # PILCO's budget is 150 line searches (the learner's default); 150 take 13-16 s CPU per
+      # search on this shared 2-core machine at load 10-12 (BENCHMARKS.md, "PILCO's policy
+      # search: the block's floor"), over the 10 s per-trial goal, so this sim manifest keeps
+      # 20 (≈ 2 s): a stated deviation (see learner.py). With 150 a session costs ≈ 130 CPU-s
+      # more (10 searches); say `--override components.learner.params.opt_max_iter=150`.
       opt_max_iter: 20
       offload: inline
       results_dir: results/elbow_pilco_sim
