@@ -304,7 +304,7 @@ def write_report(folder: Path, out: Path | None = None, registry: Any = None) ->
     )
     title = f"study {meta.get('study')}"
     prov = (
-        f"exokit {meta.get('exokit_version')}, study file {meta.get('study_file')} "
+        f"exokit {meta.get('exokit_version')}, study file {Path(str(meta.get('study_file'))).name} "
         f"(sha256 {str(meta.get('study_sha256'))[:12]}), base manifests "
         + ", ".join(
             f"{n} (sha256 {b['sha256'][:12]})" for n, b in meta.get("base_manifests", {}).items()
@@ -315,8 +315,9 @@ def write_report(folder: Path, out: Path | None = None, registry: Any = None) ->
         "",
         f"{stats['n_subjects']} subjects, {n_sess} sessions, "
         f"{len(trials)} trials; design {meta.get('design')}, order "
-        f"{meta.get('order', {}).get('scheme')}, washout "
-        f"{meta.get('order', {}).get('washout_trials')} trial(s) per session.",
+        f"{meta.get('order', {}).get('scheme')}, "
+        f"{meta.get('order', {}).get('washout_trials')} leading trial(s) of each session left "
+        "out by the study as washout.",
         "",
         f"Provenance: {prov}.",
         "",
