@@ -7,6 +7,9 @@ every 1 ms), the exoskeleton unpowered (seed 002's zero-torque mode). Per subjec
 * **heel-strike speed**: vertical speed (m/s) of the first sole point to touch the belt,
   at the physics step it touches (Winter 1992 and Millard et al. 2009: the heel's vertical
   velocity at contact is ≈ 0.05-0.2 m/s downward, its horizontal ≈ 0.4-0.9 m/s);
+* **forefoot speed**: vertical speed (m/s) of the ball point when it comes down after the
+  heel (foot flat; a person lowers the forefoot under the tibialis anterior's eccentric
+  control, not with a slap);
 * **GRF peak** (× body weight) of each stance and the **loading rate** (BW/s, the mean
   slope of the vertical force from 20 % to 80 % of its first peak; walking in shoes: peak
   1.1-1.3 BW, loading rate ≈ 7-15 BW/s, Perry 1992, Whittle 2007);
@@ -58,6 +61,8 @@ def measure(
         k: [] for k in ("hri", "fx", "fz", "my", "cells", "back_my", "acc", "load")
     }
     stance_lag: list[float] = []
+    ball_down = {s: True for s in ("left", "right")}
+    ball_vy: list[float] = []
     n_ctrl = round(seconds * 100)
     for i in range(n_ctrl):
         w.step(0.01)
@@ -75,6 +80,10 @@ def measure(
                         strikes.append(onset[side])
                     onset[side] = None
                 was_down[side] = down
+                b = _ball(rig, side)
+                if b[0] < 0.0 and not ball_down[side] and t0 > skip and down:
+                    ball_vy.append(b[1])
+                ball_down[side] = b[0] < 0.0
         frames["hri"].append([rig.interaction_torque(j) for j in JOINTS] if exo else [0.0])
         frames["fx"].append([rig.wrench(f"shoe_{s}")[0] for s in ("left", "right")])
         frames["fz"].append([rig.wrench(f"shoe_{s}")[2] for s in ("left", "right")])
@@ -101,6 +110,7 @@ def measure(
         "strike_vy": np.array([s["vy"] for s in strikes]),
         "strike_vx": np.array([s["vx"] for s in strikes]),
         "strike_point": [s["point"] for s in strikes],
+        "ball_vy": np.array(ball_vy),
         "grf_peak_bw": grf[0],
         "loading_rate_bw_s": grf[1],
         "jump_hri": jump["hri"],
@@ -138,6 +148,15 @@ def _strike(rig: LegRig, w: Walker, side: str, t: float) -> dict:
         "point": ("heel", "ball", "toe")[idx],
         "step": step,
     }
+
+
+def _ball(rig: LegRig, side: str) -> tuple[float, float]:
+    """Height (m) and vertical velocity (m/s) of leg ``side``'s ball sole point."""
+    L = rig.legs[side]
+    fb = L.foot.body
+    lx, ly, _ = rig._sole[1]
+    wp = fb.local_to_world(_foot_body_local(rig, L, lx, ly))
+    return wp.y, fb.velocity_at_world_point(wp).y
 
 
 def _foot_body_local(rig: LegRig, L, lx: float, ly: float) -> tuple[float, float]:
@@ -184,10 +203,11 @@ def main() -> None:
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", file=sys.stderr)
     print(
         "| subject | strike vy m/s (median, max) | strike vx | point | GRF peak BW | "
-        "loading BW/s | jump cuff N m | jump shoe Fx N | jump cell N | jump back My | "
+        "loading BW/s | forefoot vy m/s | jump cuff N m | jump shoe Fx N | jump shoe Fz N | "
+        "jump cell N | jump back My | "
         "jump shank acc | |acc| max | stride/intent | step/intent | stance hip lag ° |"
     )
-    print("|" + "---|" * 15)
+    print("|" + "---|" * 17)
     for name in a.subjects.split(","):
         m = measure(name, a.seconds, exo=not a.no_exo)
         vy = -m["strike_vy"]
@@ -195,7 +215,8 @@ def main() -> None:
         print(
             f"| {name} | {np.median(vy):.3f}, {vy.max():.3f} | {np.median(m['strike_vx']):.2f} |"
             f" {pts} | {m['grf_peak_bw']:.2f} | {m['loading_rate_bw_s']:.1f} |"
-            f" {m['jump_hri']:.1f} | {m['jump_fx']:.0f} | {m['jump_cells']:.0f} |"
+            f" {np.median(-m['ball_vy']):.3f} | {m['jump_hri']:.1f} | {m['jump_fx']:.0f} |"
+            f" {m['jump_fz']:.0f} | {m['jump_cells']:.0f} |"
             f" {m['jump_back_my']:.1f} | {m['jump_acc']:.1f} | {m['acc_extreme']:.1f} |"
             f" {m['stride_ratio']:.3f} | {m['step_ratio']:.3f} | {m['stance_hip_lag_deg']:.1f} |",
             flush=True,

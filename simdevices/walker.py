@@ -23,7 +23,8 @@
     goes from the intent's path to the intent's heel-strike point arriving at the belt's
     speed (swing-leg retraction, Seyfarth et al. 2003), the sole comes down to ``HOVER``
     above contact by ``LAND_GLIDE`` and then glides down to meet the belt at ``LAND_SPEED``
-    (Winter 1992: heel contact at ≈ 0.05-0.2 m/s); hip and knee from the two-link inverse
+    (Winter 1992: heel contact at ≈ 0.05-0.2 m/s), on a C² path (its accelerations are the
+    swing feed-forward's); hip and knee from the two-link inverse
     kinematics with the knee softly kept ≈ ``KNEE_CONTACT`` (5°) flexed, the foot at the
     intent's angle (toe up: heel first); it sees the belt, so a pelvis below its target
     lifts the foot as much;
@@ -98,7 +99,10 @@ CLEARANCE = math.radians(12.0)
 #: terminal swing from this phase: the walker places its heel (``Walker._landing``), coming
 #: down at LAND_SPEED (m/s); LAND_EPS: the phase step of its numerical derivatives
 LAND_START, LAND_SPEED, LAND_EPS = 0.8, 0.1, 1e-3
-SOFT_MIN = 0.005  # m, the scale of the sole's soft lowest point
+#: m, the scale of the sole's soft lowest point: wide enough that the landing's reference
+#: accelerations stay smooth where the lowest point passes from toe to heel (foot flat at
+#: z ≈ 0.92; with 5 mm the knee's reference acceleration spiked to ≈ 270 rad/s² there)
+SOFT_MIN = 0.015
 #: the landing's glide: from this phase the sole comes down from HOVER (m) above contact
 LAND_GLIDE, HOVER = 0.93, 0.03
 SAG_FADE = 0.25  # fraction of the landing window over which the pelvis sag is taken in
@@ -347,13 +351,12 @@ class Walker:
         ) / (2 * e)
         y1 = sum(self._lowest(self._base(1.0)[0])[1:])
         # two cubics: down to HOVER above the contact height by LAND_GLIDE, then gliding
-        # down to contact at LAND_SPEED
-        zg = LAND_GLIDE
-        yg, sg = y1 + HOVER, -HOVER / (1.0 - zg)
-        if z < zg:
-            y = _hermite(z, z0, zg, y0, s0, yg, sg)
-        else:
-            y = _hermite(z, zg, 1.0, yg, sg, y1, -LAND_SPEED * self.period)
+        # down to contact at LAND_SPEED, joined with a continuous second derivative (the
+        # swing's feed-forward follows these accelerations; a kink is a torque step)
+        zg, s1 = LAND_GLIDE, -LAND_SPEED * self.period
+        yg = y1 + HOVER
+        sg = _c2_slope(z0, zg, 1.0, y0, s0, yg, y1, s1)
+        y = _hermite(z, z0, zg, y0, s0, yg, sg) if z < zg else _hermite(z, zg, 1.0, yg, sg, y1, s1)
         # the walker sees the belt: a pelvis below its target lifts the foot as much (faded
         # in over the window, so the reference is continuous at LAND_START)
         v = min(1.0, (z - z0) / (SAG_FADE * (1.0 - z0)))
@@ -548,6 +551,16 @@ def _hermite(z: float, za: float, zb: float, ya: float, sa: float, yb: float, sb
         + (-2 * u**3 + 3 * u**2) * yb
         + (u**3 - u**2) * h * sb
     )
+
+
+def _c2_slope(
+    za: float, zg: float, zb: float, ya: float, sa: float, yg: float, yb: float, sb: float
+) -> float:
+    """The slope at ``zg`` that joins the cubics (za..zg) and (zg..zb) of :func:`_hermite`
+    with a continuous second derivative (a C² spline through ya, yg, yb)."""
+    h1, h2 = zg - za, zb - zg
+    rhs = (6 * (yb - yg) - 2 * h2 * sb) / h2**2 - (6 * (ya - yg) + 2 * h1 * sa) / h1**2
+    return rhs / (4 / h1 + 4 / h2)
 
 
 def _sole_drop(rig: LegRig, phi: float) -> float:

@@ -269,3 +269,48 @@ def test_heel_strikes_are_soft_enough_for_the_shoe_and_cuff_sensors(landings):
         assert 1.1 < m["grf_peak_bw"] < 1.7, (name, m["grf_peak_bw"])
         assert m["jump_fx"] < 300.0, (name, m["jump_fx"])
         assert m["jump_cells"] < 510.0, (name, m["jump_cells"])
+
+
+def test_the_c2_slope_joins_two_cubics_without_an_acceleration_step():
+    """``_c2_slope`` gives the junction slope at which the two Hermite cubics of the landing's
+    descent have the same second derivative there (a C² spline), checked by finite
+    differences of the cubics themselves."""
+    from exokit_sim.walker import _c2_slope, _hermite
+
+    za, zg, zb, ya, sa, yg, yb, sb = 0.8, 0.93, 1.0, 0.08, -0.9, 0.03, 0.0, -0.11
+    sg = _c2_slope(za, zg, zb, ya, sa, yg, yb, sb)
+    h = 1e-4
+    left = (
+        _hermite(zg, za, zg, ya, sa, yg, sg)
+        - 2 * _hermite(zg - h, za, zg, ya, sa, yg, sg)
+        + _hermite(zg - 2 * h, za, zg, ya, sa, yg, sg)
+    ) / h**2
+    right = (
+        _hermite(zg + 2 * h, zg, zb, yg, sg, yb, sb)
+        - 2 * _hermite(zg + h, zg, zb, yg, sg, yb, sb)
+        + _hermite(zg, zg, zb, yg, sg, yb, sb)
+    ) / h**2
+    assert left == pytest.approx(right, abs=0.05 * max(abs(left), 1.0))
+    # and each cubic still meets its end values and slopes
+    assert _hermite(zg, za, zg, ya, sa, yg, sg) == pytest.approx(yg)
+    assert _hermite(zb, zg, zb, yg, sg, yb, sb) == pytest.approx(yb)
+
+
+@pytest.mark.parametrize("name", ["leg02", "leg05"])
+def test_the_landing_reference_accelerations_stay_within_a_persons(name):
+    """Over terminal swing (z 0.85-0.97: the foot turning from toe-lowest to heel-lowest at
+    ≈ 0.92 and the glide joint at ``LAND_GLIDE``) the walker's intended hip and knee
+    accelerations stay within 150 rad/s² (walking: within ≈ 100-200 rad/s², Winter 2009;
+    before issue 16's third pass the knee's spiked to 200-245 rad/s² at the toe-heel
+    switch), and they do not step at the glide joint (< 15 rad/s² across ±2.5e-3 of the
+    cycle; before: up to 170)."""
+    from exokit_sim.walker import LAND_GLIDE
+    from exokit_sim.world_leg import LEG_SUBJECTS
+
+    subject, style = LEG_SUBJECTS[name]
+    rig = LegRig(LegRigParams(body_mass=subject.body_mass, height=subject.height))
+    w = Walker(subject, style, rig, np.random.default_rng([2, 0x6A17]))
+    acc = np.array([w.angles(z)[2][:2] for z in np.arange(0.85, 0.97, 5e-4)])
+    assert np.abs(acc).max() < 150.0, np.abs(acc).max(axis=0)
+    step = np.subtract(w.angles(LAND_GLIDE + 2.5e-3)[2], w.angles(LAND_GLIDE - 2.5e-3)[2])
+    assert np.abs(step).max() < 15.0, step
