@@ -31,15 +31,25 @@ x-strategy: &strategy PIP-I
 # a heel strike: the shoe's load through 250 N (~40 % of the body weight; a trailing toe's
 # scuff at toe-off reaches ~150 N) after at least 0.2 s below 50 N
 x-strike: &strike {strike_load: 250.0, swing_load: 50.0, min_swing: 0.2}
-# eq. 22's dynamics compensation: the swing model (thigh and shank hanging from the hip) and,
-# while the shoe's load cells say stance (heel strike to toe off, the heel_strike filter's
-# phase), the stance model (shank, thigh and the upright upper body above the pinned ankle,
-# carrying the shoe's measured load). Its segments are what the rig knows: the wearer's from
-# anthropometry (Winter Table 4.1; seed 002's subjects' mean, 67.7 kg and 1.77 m: one
-# setting for every wearer, as on a rig not told each one's), the exo's own link masses.
+# eq. 22's dynamics compensation, of the exoskeleton (seed 002: "the dynamic model of the
+# exoskeleton is required for this kind of impedance control"): the swing model (the exo's
+# thigh and shank links hanging from the hip) and, while the shoe's load cells say stance
+# (heel strike to toe off, the heel_strike filter's phase), the stance model (exo shank, exo
+# thigh and the backpack frame upright above the pinned ankle; each leg carries the frame's
+# share its shoe's load is of the wearer-and-exo weight). The exo's numbers are its
+# datasheet's: links as uniform rods adjusted to the wearer's segments (seed 002's mean
+# subject, 1.77 m: 0.434 and 0.435 m), the rotors' reflected inertia N²J = 810 g cm² x 50²
+# (EC 60 flat, MODELS.md E1). The wearer's body mass (the subjects' mean, 67.7 kg) only
+# splits the frame; `carries: wearer` instead models the wearer's segments too (Winter
+# Table 4.1) and carries the body the shoe measures: docs/seed002.md says why it is off.
 x-dynamics: &dynamics
   wearer: {body_mass: 67.7, height: 1.77}
-  exo: {thigh: 2.0, shank: 1.2, backpack: 6.0}
+  exo:
+    thigh: {mass: 2.0, length: 0.434}
+    shank: {mass: 1.2, length: 0.435}
+    backpack: 6.0
+    backpack_com: 0.15
+    reflected: 0.2025
 
 session:
   name: leg

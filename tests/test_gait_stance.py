@@ -1,5 +1,7 @@
-"""Seed 002 eq. 22's stance model (three rods: shank, thigh, upper body above a pinned
-ankle), its parameters from the wearer's anthropometry and the exo's own masses, and the
+"""Seed 002 eq. 22's stance model (three rods above a pinned ankle): the exoskeleton's own
+(exo shank, exo thigh, backpack frame; the default) and the wearer-carrying option (shank,
+thigh, upper body from the wearer's anthropometry and the exo's masses); the exo's swing
+model by hand; and the
 switch between the swing and stance models on the shoe load cells' phase (heel strike to
 toe off), with the command still bounded by the safety stage."""
 
@@ -18,9 +20,11 @@ from exokit_plugins.gait.leg_dynamics import (
     UPPER_COM_FRACTION,
     ImpedanceLaw,
     StanceLeg,
+    exo_models,
+    exo_rod,
     leg_models,
 )
-from exokit_plugins.gait.stance_check import pymunk_hold, stance_rows
+from exokit_plugins.gait.stance_check import exo_stance, pymunk_hold, stance_rows
 
 MASS, HEIGHT = 67.7, 1.77  # seed 002's subjects: 67.7 kg, 1.77 m on average
 EXO = (2.0, 1.2, 6.0)  # exo thigh, exo shank, backpack (kg)
@@ -71,6 +75,62 @@ def test_stance_torque_against_a_hand_computation_for_a_fixed_posture_and_load()
     assert math.isclose(bare[1], -G_ACC * math.sin(q[0]) * th.mass * (th.length - th.com))
     # a hard heel strike reads above the body weight: the carried mass stops at the rest
     assert leg.carried_mass(3000.0) == leg.max_carried
+
+
+EXO_LINKS = (exo_rod(2.0, 0.434), exo_rod(1.2, 0.435))  # leg_sim.yaml's exo thigh, shank
+JR = 0.2025  # EC 60 flat rotor 810 g cm² × 50² (MODELS.md E1), kg m²
+TOTAL = G_ACC * (MASS + 6.0 + 2 * (2.0 + 1.2))  # N: wearer and exo on the two shoes
+
+
+def test_exo_stance_torque_against_a_hand_computation_for_a_fixed_posture_and_load():
+    """The exoskeleton's own three rods: exo shank 1.2 kg, exo thigh 2.0 kg (uniform rods,
+    0.435 / 0.434 m) and the 6 kg backpack frame, of which a shoe carrying 600 N of the
+    wearer-and-exo's 786 N carries its share."""
+    _, leg = exo_models(*EXO_LINKS, 6.0, 0.15, TOTAL, JR)
+    q = np.array([0.35, 0.12])
+    m_u = 6.0 * 600.0 / TOTAL
+    assert math.isclose(leg.carried_mass(600.0), m_u) and 4.5 < m_u < 4.7
+    assert leg.carried_mass(2 * TOTAL) == 6.0 and leg.carried_mass(-5.0) == 0.0  # clipped
+    tau = leg.inverse_dynamics(q, np.zeros(2), np.zeros(2), m_u)
+    # by hand at rest (module stance_check's formula with the exo's numbers): the knee holds
+    # the frame at L_t sin q_hip behind it and the exo thigh's 2 kg at its middle
+    by_hand = -G_ACC * math.sin(0.35) * (m_u * 0.434 + 2.0 * 0.434 / 2)
+    assert abs(tau[0]) < 1e-12 and math.isclose(tau[1], by_hand, rel_tol=1e-12)
+    assert math.isclose(by_hand, -8.15, abs_tol=0.01)  # against −75.7 carrying the wearer
+    # the rotors' reflected inertia adds N²J q̈ on each joint's own axis
+    acc = np.array([2.0, -3.0])
+    plain = exo_models(*EXO_LINKS, 6.0, 0.15, TOTAL)[1].inverse_dynamics(q, np.zeros(2), acc, m_u)
+    assert np.allclose(leg.inverse_dynamics(q, np.zeros(2), acc, m_u) - plain, JR * acc)
+    (row, _) = stance_rows()
+    assert row["model"] == "exo" and math.isclose(row["model_Nm"][1], by_hand, rel_tol=1e-9)
+    assert exo_stance().share_of == pytest.approx(TOTAL)
+
+
+def test_exo_swing_torque_against_a_hand_computation_for_a_fixed_posture():
+    """Swing: the exo's two rods hanging from the hip, at rest and accelerating."""
+    swing, _ = exo_models(*EXO_LINKS, 6.0, 0.15, TOTAL, JR)
+    qh, qk = 0.4, 0.9  # thigh forward, knee flexed: the shank points back of the thigh
+    q = np.array([qh, qk])
+    mt, lt, ct, ms, cs = 2.0, 0.434, 0.217, 1.2, 0.2175
+    it, is_ = mt * lt**2 / 12, ms * 0.435**2 / 12
+    tau = swing.inverse_dynamics(q, np.zeros(2), np.zeros(2))
+    # at rest: the hip holds both rods' moments about it, the knee the shank's about it
+    # (shank absolute angle qh − qk from the downward vertical; holding it back of the
+    # vertical takes a flexion torque)
+    shank_arm = math.sin(qh - qk)
+    hip = G_ACC * ((mt * ct + ms * lt) * math.sin(qh) + ms * cs * shank_arm)
+    knee = -G_ACC * ms * cs * shank_arm
+    assert np.allclose(tau, [hip, knee], rtol=1e-12)
+    assert knee > 0  # the shank hangs behind: flexion holds it
+    # H by hand (flexion coordinates, rotors on the diagonal)
+    H = swing.matrices(q, np.zeros(2))[0]
+    h11 = it + mt * ct**2 + is_ + ms * (lt**2 + cs**2 + 2 * lt * cs * math.cos(qk)) + JR
+    h12 = -(is_ + ms * (cs**2 + lt * cs * math.cos(qk)))
+    h22 = is_ + ms * cs**2 + JR
+    assert np.allclose(H, [[h11, h12], [h12, h22]], rtol=1e-12)
+    # the exo's own leg and rotor: a fraction of the wearer-carrying model's leg
+    worn = leg_models(MASS, HEIGHT, *EXO)[0].matrices(q, np.zeros(2))[0]
+    assert h11 - JR < 0.3 * worn[0, 0] and h22 - JR < 0.2 * worn[1, 1]
 
 
 def _positions(leg: StanceLeg, carried: float, phi: np.ndarray) -> list[tuple[float, np.ndarray]]:
@@ -213,8 +273,9 @@ components:
 """
 
 
-def test_the_model_follows_the_load_cells_heel_strike_and_toe_off(build):
-    s, _ = run(build, SESSION)
+@pytest.mark.parametrize("carries", ["exo", "wearer"])
+def test_the_model_follows_the_load_cells_heel_strike_and_toe_off(build, carries):
+    s, _ = run(build, SESSION.replace("height: 1.77}", f"height: 1.77}}, carries: {carries}"))
     _, stance = s.signals["stance"].since(0)[:2]
     _, load = s.signals["load"].since(0)[:2]
     tau = s.signals["tau_knee"].since(0)[1]
@@ -229,7 +290,10 @@ def test_the_model_follows_the_load_cells_heel_strike_and_toe_off(build):
     hs = s.signals["hs"].since(0)[1]
     assert np.array_equal(np.flatnonzero(hs > 0.5), on)  # every stance starts at a strike
     # the torque is the stance model in stance (at the shoe's load), the swing model in swing
-    swing, stance_leg = leg_models(67.7, 1.77, *EXO)
+    if carries == "wearer":
+        swing, stance_leg = leg_models(67.7, 1.77, *EXO)
+    else:  # the manifest's default exo: no rotors given (reflected 0)
+        swing, stance_leg = exo_models(*EXO_LINKS, 6.0, 0.15, TOTAL)
     law = ImpedanceLaw(swing, stance=stance_leg)
     args = (np.full(2, 0.3), np.zeros(2), np.zeros(2), np.full(2, 0.25), np.zeros(2))
     expect = np.array(
@@ -241,7 +305,7 @@ def test_the_model_follows_the_load_cells_heel_strike_and_toe_off(build):
     assert np.allclose(tau[5:], expect[5:], atol=1e-9)  # after the filters' start-up
     # the safety stage bounds it: ±25 N m and 500 N m/s (5 N m per 10 ms tick)
     sent = np.array([w[1] for name, what, w in ACTIVITY if name == "knee_act" and what == "write"])
-    assert tau.min() < -25.0 and sent.min() >= -25.0
+    assert sent.min() >= -25.0 and (tau.min() < -25.0 or carries == "exo")
     assert np.abs(np.diff(sent)).max() <= 5.0 + 1e-9
 
 
@@ -273,6 +337,6 @@ def test_the_stance_torques_hold_a_pymunk_leg_still():
     assert abs(tau[1]) > 30.0  # a real load: ≈ 50 N m of knee extension
     folded = pymunk_hold(leg, q, carried, np.zeros(2), 0.3)
     assert folded[1] - q[1] > 0.2  # the knee flexes under the body's weight
-    (row,) = stance_rows()
-    assert np.allclose(row["model_Nm"], row["hand_Nm"], atol=1e-9)
-    assert np.abs(row["held_drift_rad"]).max() < 2e-3 < row["unheld_drift_rad"][1]
+    for row in stance_rows():  # the report's rows: the exo's model and the wearer's
+        assert np.allclose(row["model_Nm"], row["hand_Nm"], atol=1e-9)
+        assert np.abs(row["held_drift_rad"]).max() < 2e-3 < row["unheld_drift_rad"][1]

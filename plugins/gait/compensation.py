@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .promp import normalised_second_derivative
+
 
 @dataclass(frozen=True)
 class GaussianBasis:
@@ -21,11 +23,29 @@ class GaussianBasis:
     n: int = 15
     width: float | None = None  # w; default one bin (1/N)
 
-    def psi(self, z: np.ndarray) -> np.ndarray:
+    def _g(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         c = (np.arange(self.n) + 0.5) / self.n
         w = self.width or 1.0 / self.n
-        g = np.exp(-((np.asarray(z, float)[:, None] - c[None, :]) ** 2) / (2.0 * w * w))
+        d = np.asarray(z, float)[:, None] - c[None, :]
+        return np.exp(-(d**2) / (2.0 * w * w)), d, w
+
+    def psi(self, z: np.ndarray) -> np.ndarray:
+        g, _, _ = self._g(z)
         return g / g.sum(axis=1, keepdims=True)
+
+    def dpsi(self, z: np.ndarray) -> np.ndarray:
+        """(T, N) dψ_i/dz: g_i' = −g_i (z − c_i)/w², normalised as ``psi``."""
+        g, d, w = self._g(z)
+        dg = -g * d / (w * w)
+        s, ds = g.sum(axis=1, keepdims=True), dg.sum(axis=1, keepdims=True)
+        return (dg * s - g * ds) / s**2
+
+    def ddpsi(self, z: np.ndarray) -> np.ndarray:
+        """(T, N) d²ψ_i/dz²: g_i'' = g_i (((z − c_i)/w²)² − 1/w²)."""
+        g, d, w = self._g(z)
+        dg = -g * d / (w * w)
+        ddg = g * ((d / (w * w)) ** 2 - 1.0 / (w * w))
+        return normalised_second_derivative(g, dg, ddg)
 
 
 def zoh_bins(z: np.ndarray, tau: np.ndarray, n: int) -> np.ndarray:

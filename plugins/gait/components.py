@@ -23,7 +23,7 @@ from exokit.signals import PortSpec
 from exokit_plugins.controllers import _rate_of_change
 
 from .compensation import GaussianBasis
-from .leg_dynamics import ImpedanceLaw, Link, SwingLeg, leg_models
+from .leg_dynamics import G_ACC, ImpedanceLaw, Link, SwingLeg, exo_models, exo_rod, leg_models
 from .model_source import OPENSIM, load_promp
 from .phase_detection import HeelStrikeDetector
 from .pibb import PIBB
@@ -106,13 +106,26 @@ class ReferenceParams(_Strict):
 class PrompReference(Tunable, Component):
     """q_d = Φ(z)ᵀω + Ψ(z)ᵀω_I (eq. 10) of hip and knee (rad); z holds at the end of a step
     that lasts longer than the last one (seed 002: "the generated angle keeps the last
-    value"). Writes nothing before the first heel strike."""
+    value"). Writes nothing before the first heel strike.
+
+    The optional rate outputs are the same function's time derivatives at z = t/T_L (eqs.
+    1-2, 5): q̇_d = (Φ'ᵀω + Ψ'ᵀω_I)/T_L, q̈_d = (Φ''ᵀω + Ψ''ᵀω_I)/T_L² (0 while z is held),
+    exact within a step: no differencing of q_d, so a new step's reference (new ω, ω_I, T_L
+    at the heel strike) changes them by the difference of the two steps' functions, not by
+    a differenced jump (Δq fs² in q̈_d)."""
 
     plugin_name = "promp_reference"
     kind = "controller"
     Params = ReferenceParams
     input_ports = {"heel_strike": PortSpec(unit="1")}
-    output_ports = {"hip": PortSpec(unit="rad"), "knee": PortSpec(unit="rad")}
+    output_ports = {
+        "hip": PortSpec(unit="rad"),
+        "knee": PortSpec(unit="rad"),
+        "hip_velocity": PortSpec(unit="rad/s", description="q̇_d of the hip (optional)"),
+        "knee_velocity": PortSpec(unit="rad/s", description="q̇_d of the knee (optional)"),
+        "hip_acceleration": PortSpec(unit="rad/s^2", description="q̈_d (optional)"),
+        "knee_acceleration": PortSpec(unit="rad/s^2", description="q̈_d (optional)"),
+    }
 
     @classmethod
     def tunable_parameters(cls, params: BaseModel) -> tuple[str, ...]:
@@ -141,6 +154,8 @@ class PrompReference(Tunable, Component):
         self.check()
         self._hs = self.inputs["heel_strike"]
         self._hip, self._knee = self.outputs["hip"].write, self.outputs["knee"].write
+        rates = [self.outputs.get(k) for k in _RATE_OUTPUTS]
+        self._rates = None if all(r is None for r in rates) else [r and r.write for r in rates]
         self._phi = VonMisesBasis(self.params.n_basis, self.params.width)
         self._psi = GaussianBasis(self.params.n_basis)
         self._load()
@@ -169,10 +184,30 @@ class PrompReference(Tunable, Component):
             self._t_hs = now
         if self._t_hs is None:
             return
-        z = np.array([min((now - self._t_hs) / self._period, 1.0 - 1e-9)])
+        z_now = (now - self._t_hs) / self._period
+        z = np.array([min(z_now, 1.0 - 1e-9)])
         q = self._phi.phi(z)[0] @ self._w.T + self._psi.psi(z)[0] @ self._wi.T
         self._hip(float(q[0]))
         self._knee(float(q[1]))
+        if self._rates is not None:
+            self._write_rates(z, z_now >= 1.0 - 1e-9)
+
+    def _write_rates(self, z: np.ndarray, held: bool) -> None:
+        """q̇_d and q̈_d (class docstring) to the bound rate outputs."""
+        if held:
+            v = a = np.zeros(2)
+        else:
+            alpha = 1.0 / self._period  # eq. 2: z = α t
+            v = alpha * (self._phi.dphi(z)[0] @ self._w.T + self._psi.dpsi(z)[0] @ self._wi.T)
+            a = alpha**2 * (self._phi.ddphi(z)[0] @ self._w.T + self._psi.ddpsi(z)[0] @ self._wi.T)
+        for write, x in zip(self._rates, (v[0], v[1], a[0], a[1]), strict=True):
+            if write is not None:
+                write(float(x))
+
+
+#: promp_reference's rate outputs and gait_impedance's matching inputs
+_RATE_OUTPUTS = ("hip_velocity", "knee_velocity", "hip_acceleration", "knee_acceleration")
+_RATE_INPUTS = tuple(f"desired_{k}" for k in _RATE_OUTPUTS)
 
 
 # -- impedance with dynamics compensation --------------------------------------------------
@@ -188,10 +223,32 @@ class WearerParams(_Strict):
     height: PositiveFloat = Field(description="the wearer's height (m)")
 
 
-class ExoMassParams(_Strict):
-    thigh: PositiveFloat = Field(2.0, description="exo thigh link (kg)")
-    shank: PositiveFloat = Field(1.2, description="exo shank link (kg)")
-    backpack: float = Field(6.0, ge=0.0, description="backpack frame on the trunk (kg)")
+class ExoLinkParams(_Strict):
+    mass: PositiveFloat = Field(description="kg")
+    length: PositiveFloat = Field(description="m, proximal to distal joint")
+    com: PositiveFloat | None = Field(None, description="m from the proximal joint; None: L/2")
+    inertia: PositiveFloat | None = Field(None, description="kg m² about the COM; None: mL²/12")
+
+    def link(self) -> Link:
+        rod = exo_rod(self.mass, self.length)
+        com = rod.com if self.com is None else self.com
+        return Link(
+            self.mass, self.length, com, rod.inertia if self.inertia is None else self.inertia
+        )
+
+
+class ExoParams(_Strict):
+    thigh: ExoLinkParams = Field(
+        ExoLinkParams(mass=2.0, length=0.434), description="exo thigh link (hip to knee axis)"
+    )
+    shank: ExoLinkParams = Field(
+        ExoLinkParams(mass=1.2, length=0.435), description="exo shank link (knee to ankle)"
+    )
+    backpack: float = Field(6.0, ge=0.0, description="backpack frame on the pelvis (kg)")
+    backpack_com: float = Field(0.15, ge=0.0, description="its COM above the hip axis (m)")
+    reflected: float = Field(
+        0.0, ge=0.0, description="the drive's reflected rotor inertia N²J per joint (kg m²)"
+    )
 
 
 class GaitImpedanceParams(_Strict):
@@ -202,17 +259,32 @@ class GaitImpedanceParams(_Strict):
     shank: LinkParams = LinkParams(mass=4.5, length=0.43, com=0.25, inertia=0.08)
     wearer: WearerParams | None = Field(
         None,
-        description="the wearer's anthropometry: eq. 22's swing and stance models from "
-        "Winter's Table 4.1 and the exo's own masses (instead of thigh/shank)",
+        description="the wearer's body mass and height: with it eq. 22's swing and stance "
+        "models are built as ``carries`` says (instead of thigh/shank)",
     )
-    exo: ExoMassParams = Field(default_factory=ExoMassParams, description="with wearer")
+    exo: ExoParams = Field(default_factory=ExoParams, description="the exoskeleton's links")
+    carries: Literal["exo", "wearer"] = Field(
+        "exo",
+        description="with wearer: exo = eq. 22 of the exoskeleton's own links and backpack "
+        "frame (seed 002: 'the dynamic model of the exoskeleton'; the wearer's body mass "
+        "only splits the frame between the shoes in double support); wearer = the wearer's "
+        "segments (Winter) plus the exo's, the stance leg carrying the body the shoe measures",
+    )
     stance_inertia: bool = Field(
         False,
         description="add the stance model's inertial term H q̈_d along the reference "
         "(leg_dynamics.ImpedanceLaw says why it is off)",
     )
     friction: float = Field(0.0, ge=0.0, description="viscous b_f (N m s/rad), eq. 22 τ_f")
-    derivative_cutoff: PositiveFloat = Field(20.0, description="low-pass before differencing")
+    derivative_cutoff: PositiveFloat = Field(
+        20.0, description="low-pass (Hz) of the encoder's and q_d's differences (rates not bound)"
+    )
+    acceleration_cutoff: PositiveFloat | None = Field(
+        None,
+        description="low-pass (Hz, 2nd-order Butterworth) of the measured acceleration q̈, the "
+        "difference of q̇ (the drive's velocity when hip_velocity/knee_velocity are bound, "
+        "else the encoder's differenced); None: derivative_cutoff",
+    )
     mode: Literal["impedance", "zero_torque"] = Field(
         "impedance",
         description="zero_torque: every joint's torque command is 0 N m, the exoskeleton "
@@ -237,6 +309,16 @@ class GaitImpedance(Component):
         "knee": PortSpec(unit="rad"),
         "stance": PortSpec(unit="1", optional=True, description="1: stance (heel_strike)"),
         "load": PortSpec(unit="N", optional=True, description="the shoe's load"),
+        "hip_velocity": PortSpec(unit="rad/s", optional=True, description="the drive's q̇"),
+        "knee_velocity": PortSpec(unit="rad/s", optional=True, description="the drive's q̇"),
+        **{
+            k: PortSpec(
+                unit="rad/s" if "velocity" in k else "rad/s^2",
+                optional=True,
+                description="the reference's own rate (promp_reference)",
+            )
+            for k in _RATE_INPUTS
+        },
     }
     output_ports = {"hip": PortSpec(unit="N m"), "knee": PortSpec(unit="N m")}
 
@@ -258,6 +340,18 @@ class GaitImpedance(Component):
                 expected="inputs stance and load, params wearer {body_mass, height}",
                 found=f"inputs {sorted(bound)}, wearer {'set' if p.wearer else 'not set'}",
             )
+        for group, what in (
+            (("hip_velocity", "knee_velocity"), "the drives' velocities"),
+            (_RATE_INPUTS, "the reference's rates"),
+        ):
+            got = [k for k in group if k in self.inputs]
+            if got and len(got) != len(group):
+                raise ManifestError(
+                    f"gait_impedance {self.name!r}: {what} need all of their inputs",
+                    path=f"{where}.inputs",
+                    expected=", ".join(group),
+                    found=", ".join(got),
+                )
 
     def configure(self) -> None:
         self.check()
@@ -265,10 +359,22 @@ class GaitImpedance(Component):
         stance = None
         if p.wearer is None:
             leg = SwingLeg(Link(**p.thigh.model_dump()), Link(**p.shank.model_dump()), p.friction)
-        else:
+        elif p.carries == "wearer":
             w, e = p.wearer, p.exo
             leg, stance = leg_models(
-                w.body_mass, w.height, e.thigh, e.shank, e.backpack, p.friction
+                w.body_mass, w.height, e.thigh.mass, e.shank.mass, e.backpack, p.friction
+            )
+        else:
+            e = p.exo
+            exo_mass = e.backpack + 2 * (e.thigh.mass + e.shank.mass)
+            leg, stance = exo_models(
+                e.thigh.link(),
+                e.shank.link(),
+                e.backpack,
+                e.backpack_com,
+                G_ACC * (p.wearer.body_mass + exo_mass),
+                e.reflected,
+                p.friction,
             )
         self.law = ImpedanceLaw(leg, p.M, p.B, p.K, stance, p.stance_inertia)
         self._phase = (
@@ -276,9 +382,18 @@ class GaitImpedance(Component):
         )
         self._ins = [self.inputs[k] for k in ("desired_hip", "desired_knee", "hip", "knee")]
         self._out = (self.outputs["hip"].write, self.outputs["knee"].write)
-        rate, c = self.ctx.rate, p.derivative_cutoff
-        # q̇_d, q̈_d, q̇ per joint, and q̈ (the stance law's eq. 21 term) with a stance model
-        self._d = [_rate_of_change(rate, c) for _ in range(6 if self._phase is None else 8)]
+        self._drive = [
+            self.inputs[k] for k in ("hip_velocity", "knee_velocity") if k in self.inputs
+        ]
+        self._ref = [self.inputs[k] for k in _RATE_INPUTS if k in self.inputs]
+        self.rates = JointRates(
+            self.ctx.rate,
+            p.derivative_cutoff,
+            p.acceleration_cutoff,
+            drive_velocity=bool(self._drive),
+            reference_rates=bool(self._ref),
+            acceleration=self._phase is not None,
+        )
 
     def step(self) -> None:
         if self.params.mode == "zero_torque":
@@ -287,21 +402,76 @@ class GaitImpedance(Component):
             return
         if not all(i.ready for i in self._ins):
             return
+        if not all(i.ready for i in self._drive) or not all(i.ready for i in self._ref):
+            return
         qd = np.array([self._ins[0].value, self._ins[1].value], float)
         q = np.array([self._ins[2].value, self._ins[3].value], float)
-        d = self._d
-        dqd = np.array([d[0](qd[0]), d[1](qd[1])])
-        ddqd = np.array([d[2](dqd[0]), d[3](dqd[1])])
-        dq = np.array([d[4](q[0]), d[5](q[1])])
-        load, ddq = None, None
+        drive = np.array([i.value for i in self._drive], float) if self._drive else None
+        ref = np.array([i.value for i in self._ref], float) if self._ref else None
+        dqd, ddqd, dq, ddq = self.rates(qd, q, drive, ref)
+        load = None
         if self._phase is not None:
-            ddq = np.array([d[6](dq[0]), d[7](dq[1])])
             stance, shoe = self._phase
             if stance.ready and shoe.ready and stance.value > 0.5:
                 load = float(np.sum(shoe.value))
         tau = self.law.torque(qd, dqd, ddqd, q, dq, load, ddq)
         self._out[0](float(tau[0]))
         self._out[1](float(tau[1]))
+
+
+class JointRates:
+    """q̇_d, q̈_d, q̇ and q̈ of hip and knee per tick, from what the rig gives (seed 002 eq. 21
+    needs all four; the paper does not say how they are obtained).
+
+    * q̇_d, q̈_d: the reference's own rates when bound (``promp_reference``'s analytic
+      derivatives), else q_d differenced twice (``derivative_cutoff``: a backward
+      difference, then a 2nd-order Butterworth low-pass, ``dsp.Differentiator``).
+    * q̇: the drive's velocity (CiA 402 606C) when bound, else the encoder's position
+      differenced as q_d is.
+    * q̈ (only with ``acceleration``: the stance law's M q̈): q̇ differenced and low-passed
+      at ``acceleration_cutoff`` (None: ``derivative_cutoff``), delay 1/(2 fs) + the
+      low-pass's DC group delay √2/(2π f_c) (``Differentiator.delay``)."""
+
+    def __init__(
+        self,
+        rate: float,
+        cutoff: float,
+        acceleration_cutoff: float | None = None,
+        *,
+        drive_velocity: bool = False,
+        reference_rates: bool = False,
+        acceleration: bool = True,
+    ) -> None:
+        d = [_rate_of_change(rate, cutoff) for _ in range(6)]  # q̇_d, q̈_d, q̇ per joint
+        self._dqd, self._ddqd, self._dq = d[0:2], d[2:4], d[4:6]
+        ca = cutoff if acceleration_cutoff is None else acceleration_cutoff
+        self._ddq = [_rate_of_change(rate, ca) for _ in range(2)] if acceleration else None
+        self.drive_velocity, self.reference_rates = drive_velocity, reference_rates
+
+    def __call__(
+        self,
+        qd: np.ndarray,
+        q: np.ndarray,
+        drive: np.ndarray | None = None,
+        ref: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """(q̇_d, q̈_d, q̇, q̈) from q_d and q (rad), the drive's q̇ (rad/s; used if
+        ``drive_velocity``) and the reference's (q̇_d hip, knee, q̈_d hip, knee; used if
+        ``reference_rates``); q̈ None without ``acceleration``."""
+        if self.reference_rates and ref is not None:
+            dqd, ddqd = ref[:2], ref[2:]
+        else:
+            d, dd = self._dqd, self._ddqd
+            dqd = np.array([d[0](qd[0]), d[1](qd[1])])
+            ddqd = np.array([dd[0](dqd[0]), dd[1](dqd[1])])
+        if self.drive_velocity and drive is not None:
+            dq = drive
+        else:
+            dq = np.array([self._dq[0](q[0]), self._dq[1](q[1])])
+        ddq = None
+        if self._ddq is not None:
+            ddq = np.array([self._ddq[0](dq[0]), self._ddq[1](dq[1])])
+        return dqd, ddqd, dq, ddq
 
 
 # -- the learner --------------------------------------------------------------------------

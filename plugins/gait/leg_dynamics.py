@@ -54,6 +54,10 @@ class SwingLeg:
     shank: Link = Link(4.5, 0.43, 0.25, 0.08)
     friction: float = 0.0  # b_f, N m s/rad
     g: float = G_ACC
+    #: the drives' reflected rotor inertia N²J (kg m²) added to each joint's own diagonal of
+    #: H (hip, knee): the rotor turns N times the joint's relative rate (at the knee this
+    #: neglects the thigh's own rotation, N times smaller)
+    reflected: tuple[float, float] = (0.0, 0.0)
 
     def matrices(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, ...]:
         """H(q), C(q, q̇), G(q) in the flexion coordinates (eq. 22)."""
@@ -78,7 +82,10 @@ class SwingLeg:
         g2 = self.g * s.mass * s.com * math.sin(a1 + p2)
         Gv = np.array([g1, g2])
         T = np.diag([1.0, -1.0])  # (a1, φ2) -> (hip, knee flexion)
-        return T @ H @ T, T @ C @ T, T @ Gv
+        Hq = T @ H @ T
+        if self.reflected != (0.0, 0.0):
+            Hq = Hq + np.diag(self.reflected)
+        return Hq, T @ C @ T, T @ Gv
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """τ_c of eq. 22 (N m)."""
@@ -109,11 +116,22 @@ class StanceLeg:
     max_carried: float  # kg
     friction: float = 0.0  # b_f, N m s/rad
     g: float = G_ACC
+    #: the total weight (N) the two shoes carry; set: the upper rod is a fixed mass
+    #: (``max_carried``, the exo's backpack frame) of which this leg carries the share its
+    #: shoe's load is of that weight (``carried_mass``)
+    share_of: float | None = None
+    reflected: tuple[float, float] = (0.0, 0.0)  # N²J (kg m²) per joint, as ``SwingLeg``
 
     def carried_mass(self, load: float) -> float:
-        """The upper rod's mass (kg) from the shoe's vertical load (N): quasi-statically the
-        ground carries everything above the foot, F = g (m_foot + m_shank + m_thigh + m_U),
-        so m_U = F/g − (m_foot + m_shank + m_thigh), within [0, max_carried]."""
+        """The upper rod's mass (kg) from the shoe's vertical load (N).
+
+        Without ``share_of`` (the wearer-carrying model): quasi-statically the ground carries
+        everything above the foot, F = g (m_foot + m_shank + m_thigh + m_U), so m_U = F/g −
+        (m_foot + m_shank + m_thigh), within [0, max_carried]. With it (the exoskeleton's
+        own model): m_U = max_carried · F / share_of within [0, max_carried], the leg's share
+        of the frame in double support, all of it in single support."""
+        if self.share_of is not None:
+            return self.max_carried * min(max(load / self.share_of, 0.0), 1.0)
         m = load / self.g - self.foot - self.shank.mass - self.thigh.mass
         return min(max(m, 0.0), self.max_carried)
 
@@ -149,7 +167,10 @@ class StanceLeg:
         tau_hip = self.upper_com * f_h[0]
         f_k = t.mass * (a_t + up) + f_h
         tau_knee = t.inertia * dd1 - tau_hip + _cross(p_h - p_t, f_h) - _cross(p_k - p_t, f_k)
-        return np.array([tau_hip, tau_knee]) + self.friction * np.asarray(dq)
+        tau = np.array([tau_hip, tau_knee]) + self.friction * np.asarray(dq)
+        if self.reflected != (0.0, 0.0):
+            tau = tau + np.asarray(self.reflected) * np.asarray(ddq, float)
+        return tau
 
 
 def combined(wearer: Link, exo: Link) -> Link:
@@ -208,6 +229,41 @@ class ImpedanceLaw:
         acc_c = ddqd if self.stance_inertia else np.zeros(2)
         return tau_d + self.stance.inverse_dynamics(q, dq, acc_c, carried)
 
+    def terms(
+        self,
+        qd: np.ndarray,
+        dqd: np.ndarray,
+        ddqd: np.ndarray,
+        q: np.ndarray,
+        dq: np.ndarray,
+        stance_load: float | None = None,
+        ddq: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """``torque``'s command split into its terms (N m per joint; they sum to it up to
+        rounding): ``K`` and ``B`` the stiffness and damping parts of eq. 21, ``M`` its
+        inertial part, ``c`` eq. 22's compensation. Swing (the target through the model):
+        K = H M⁻¹ K e, B = H M⁻¹ B ė, M = H q̈_d, c = C q̇ + G + τ_f. Stance (the paper's sum):
+        K = K e, B = B ė, M = M (q̈_d − q̈), c = τ_c (with H q̈_d if ``stance_inertia``)."""
+        e, de = np.asarray(qd) - q, np.asarray(dqd) - dq
+        if stance_load is None or self.stance is None:
+            H, C, Gv = self.leg.matrices(q, dq)
+            c = C @ dq + Gv + self.leg.friction * np.asarray(dq)
+            return {
+                "K": H @ (self.K * e) / self.M,
+                "B": H @ (self.B * de) / self.M,
+                "M": H @ np.asarray(ddqd, float),
+                "c": c,
+            }
+        acc = np.zeros(2) if ddq is None else np.asarray(ddq, float)
+        carried = self.stance.carried_mass(stance_load)
+        acc_c = ddqd if self.stance_inertia else np.zeros(2)
+        return {
+            "K": self.K * e,
+            "B": self.B * de,
+            "M": self.M * (np.asarray(ddqd, float) - acc),
+            "c": self.stance.inverse_dynamics(q, dq, acc_c, carried),
+        }
+
 
 def step_response(
     t: np.ndarray, step: float, M: float = 1.0, B: float = 5.0, K: float = 10.0
@@ -236,7 +292,7 @@ def step_response(
 UPPER_COM_FRACTION = 0.374 * (0.818 - 0.530)
 
 
-def _rod(mass: float, length: float) -> Link:
+def exo_rod(mass: float, length: float) -> Link:
     """An exoskeleton link as a uniform rod along the wearer's segment (COM at L/2)."""
     return Link(mass, length, length / 2, mass * length**2 / 12)
 
@@ -269,10 +325,40 @@ def leg_models(
     sh = _winter("shank", body_mass, height)
     sh_ft = _winter("shank_foot", body_mass, height)
     foot = _winter("foot", body_mass, height).mass
-    thigh = combined(th, _rod(exo_thigh, th.length))
-    swing = SwingLeg(thigh, combined(sh_ft, _rod(exo_shank, sh.length)), friction)
-    stance_shank = combined(sh, _rod(exo_shank, sh.length))
+    thigh = combined(th, exo_rod(exo_thigh, th.length))
+    swing = SwingLeg(thigh, combined(sh_ft, exo_rod(exo_shank, sh.length)), friction)
+    stance_shank = combined(sh, exo_rod(exo_shank, sh.length))
     total = body_mass + backpack + 2 * (exo_thigh + exo_shank)
     rest = total - (foot + stance_shank.mass + thigh.mass)
     stance = StanceLeg(thigh, stance_shank, upper_com_fraction * height, foot, rest, friction)
+    return swing, stance
+
+
+def exo_models(
+    thigh: Link,
+    shank: Link,
+    backpack: float,
+    backpack_com: float,
+    total_weight: float,
+    reflected: float = 0.0,
+    friction: float = 0.0,
+) -> tuple[SwingLeg, StanceLeg]:
+    """Eq. 22's swing and stance models of the exoskeleton's own leg (seed 002: "the dynamic
+    model of the exoskeleton is required for this kind of impedance control"), from what its
+    datasheet gives: the exo thigh and shank links (``Link``: mass kg, length m, COM m from
+    the proximal joint, inertia kg m² about the COM), the backpack frame on the pelvis
+    (``backpack`` kg, its COM ``backpack_com`` m above the hip axis) and the drives' reflected
+    rotor inertia N²J (kg m², each joint). The wearer's segments are not in it: the wearer
+    walks on their own muscles (the paper's assistive mode lets the user "actively deviate
+    from the desired trajectory to his comfortable way").
+
+    Swing: the two exo links hanging from the hip. Stance: the exo shank, thigh and the
+    backpack frame held upright (three rods) above the exo shank's lower end, pinned with the
+    wearer's foot flat on the belt; this leg carries the frame's share its shoe's load is of
+    ``total_weight`` (N, wearer and exo: ``StanceLeg.share_of``)."""
+    rot = (reflected, reflected)
+    swing = SwingLeg(thigh, shank, friction, reflected=rot)
+    stance = StanceLeg(
+        thigh, shank, backpack_com, 0.0, backpack, friction, share_of=total_weight, reflected=rot
+    )
     return swing, stance

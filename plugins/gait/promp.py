@@ -45,6 +45,24 @@ class VonMisesBasis:
         s, ds = b.sum(axis=1, keepdims=True), db.sum(axis=1, keepdims=True)
         return (db * s - b * ds) / s**2
 
+    def ddphi(self, z: np.ndarray) -> np.ndarray:
+        """(T, N) d²φ_i/dz² (per unit phase²; times α² for per-second² acceleration): the
+        second derivative of eq. 5, b_i' = −b_i (2π/h) sin, b_i'' = b_i ((2π/h sin)² −
+        (2π)²/h cos)."""
+        b, arg = self._b(z)
+        k = 2.0 * np.pi / self.width
+        db = -b * k * np.sin(arg)
+        ddb = b * ((k * np.sin(arg)) ** 2 - (2.0 * np.pi) ** 2 / self.width * np.cos(arg))
+        return normalised_second_derivative(b, db, ddb)
+
+
+def normalised_second_derivative(b: np.ndarray, db: np.ndarray, ddb: np.ndarray) -> np.ndarray:
+    """d²/dz² of b_i / Σ_j b_j given b, b', b'' (rows: phases): (b''S − bS'')/S² −
+    2 S'(b'S − bS')/S³, S = Σ b."""
+    s = b.sum(axis=1, keepdims=True)
+    ds, dds = db.sum(axis=1, keepdims=True), ddb.sum(axis=1, keepdims=True)
+    return (ddb * s - b * dds) / s**2 - 2.0 * ds * (db * s - b * ds) / s**3
+
 
 def block_basis(phi: np.ndarray, n_dof: int) -> np.ndarray:
     """(D·T, D·N) block-diagonal Φ for D joints sharing one phase: rows joint-major."""

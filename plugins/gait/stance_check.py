@@ -2,7 +2,9 @@
 against physics: what the test (tests/test_gait_stance.py) and the seed 002 report
 (``study_report``) both use.
 
-Hand computation, at rest: the upper body's COM is above the hip, so the hip holds nothing;
+Two models are checked: the exoskeleton's own (the default: exo shank, exo thigh and the
+backpack frame, ``leg_dynamics.exo_models``) and the wearer-carrying option (``leg_models``).
+Hand computation, at rest: the upper rod's COM is above the hip, so the hip holds nothing;
 the knee holds the carried mass m_U at the hip, L_t sin q_hip behind the knee, and the
 thigh's mass at (L_t − c_t) sin q_hip: τ_knee = −g sin q_hip (m_U L_t + m_t (L_t − c_t)).
 Physics: a pymunk shank held at its angle above the ankle (the foot on the ground), a thigh
@@ -17,14 +19,24 @@ from typing import Any
 
 import numpy as np
 
-from .leg_dynamics import G_ACC, StanceLeg, leg_models
+from .leg_dynamics import G_ACC, StanceLeg, exo_models, exo_rod, leg_models
 
-#: the checked case: seed 002's mean subject (67.7 kg, 1.77 m) in leg_sim.yaml's exo, hip
-#: 0.35 rad and knee 0.12 rad flexed, 600 N on the shoe
+#: the checked case: seed 002's mean subject (67.7 kg, 1.77 m) in leg_sim.yaml's exo
+#: (thigh 2.0 kg, shank 1.2 kg, backpack 6.0 kg; links 0.434 and 0.435 m, the backpack's COM
+#: 0.15 m above the hip), hip 0.35 rad and knee 0.12 rad flexed, 600 N on the shoe
 WEARER = (67.7, 1.77)
 EXO = (2.0, 1.2, 6.0)
+EXO_LENGTHS = (0.434, 0.435)
+BACKPACK_COM = 0.15
 Q = (0.35, 0.12)
 LOAD = 600.0
+
+
+def exo_stance() -> StanceLeg:
+    """The checked case's exoskeleton stance model (``exo_models``)."""
+    total = G_ACC * (WEARER[0] + EXO[2] + 2 * (EXO[0] + EXO[1]))
+    thigh, shank = exo_rod(EXO[0], EXO_LENGTHS[0]), exo_rod(EXO[1], EXO_LENGTHS[1])
+    return exo_models(thigh, shank, EXO[2], BACKPACK_COM, total)[1]
 
 
 def hand_torques(leg: StanceLeg, q: np.ndarray, carried: float) -> np.ndarray:
@@ -78,21 +90,25 @@ def pymunk_hold(
 
 
 def stance_rows() -> list[dict[str, Any]]:
-    """The checked case (module constants): the model's and the hand's torques, and the
-    pymunk posture's drift after 1 s with the model's torques and after 0.3 s without."""
-    _, leg = leg_models(*WEARER, *EXO)
+    """The checked case (module constants) for the exo's model and the wearer-carrying one:
+    the model's and the hand's torques, and the pymunk posture's drift after 1 s with the
+    model's torques and after 0.3 s without."""
     q = np.array(Q)
-    carried = leg.carried_mass(LOAD)
-    tau = leg.inverse_dynamics(q, np.zeros(2), np.zeros(2), carried)
-    hand = hand_torques(leg, q, carried)
-    held = pymunk_hold(leg, q, carried, tau) - q
-    free = pymunk_hold(leg, q, carried, np.zeros(2), 0.3) - q
-    return [
-        {
-            "carried_kg": carried,
-            "model_Nm": tau.tolist(),
-            "hand_Nm": hand.tolist(),
-            "held_drift_rad": held.tolist(),
-            "unheld_drift_rad": free.tolist(),
-        }
-    ]
+    rows = []
+    for name, leg in (("exo", exo_stance()), ("wearer", leg_models(*WEARER, *EXO)[1])):
+        carried = leg.carried_mass(LOAD)
+        tau = leg.inverse_dynamics(q, np.zeros(2), np.zeros(2), carried)
+        hand = hand_torques(leg, q, carried)
+        held = pymunk_hold(leg, q, carried, tau) - q
+        free = pymunk_hold(leg, q, carried, np.zeros(2), 0.3) - q
+        rows.append(
+            {
+                "model": name,
+                "carried_kg": carried,
+                "model_Nm": tau.tolist(),
+                "hand_Nm": hand.tolist(),
+                "held_drift_rad": held.tolist(),
+                "unheld_drift_rad": free.tolist(),
+            }
+        )
+    return rows

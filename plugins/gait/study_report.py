@@ -468,31 +468,43 @@ def _impedance_section() -> dict[str, Any]:
 
 
 def _stance_section() -> dict[str, Any]:
-    from .stance_check import EXO, LOAD, WEARER, Q, stance_rows
+    from .stance_check import BACKPACK_COM, EXO, LOAD, WEARER, Q, stance_rows
 
-    (r,) = stance_rows()
+    rows = stance_rows()
+    carried = ", ".join(f"{r['model']} {r['carried_kg']:.1f} kg" for r in rows)
     return {
         "title": "Seed 002: eq. 22's stance model vs a hand computation and pymunk",
         "text": (
-            "The three-rod stance model (shank, thigh, upright upper body above a pinned "
-            f"ankle) of a {WEARER[0]:g} kg, {WEARER[1]:g} m wearer in the exo "
-            f"({EXO[0]:g} / {EXO[1]:g} kg links, {EXO[2]:g} kg backpack), at q = {Q} rad "
-            f"(hip, knee) with {LOAD:g} N on the shoe ({r['carried_kg']:.1f} kg carried above "
-            "the hip): the model's static torques beside the hand computation "
+            "The three-rod stance model above a pinned ankle, in its two forms: the "
+            f"exoskeleton's own (the default: exo shank {EXO[1]:g} kg, exo thigh {EXO[0]:g} kg "
+            f"and the {EXO[2]:g} kg backpack frame, its COM {BACKPACK_COM:g} m above the hip, "
+            "upright) and the wearer-carrying option (shank, thigh and upper body of a "
+            f"{WEARER[0]:g} kg, {WEARER[1]:g} m wearer plus the exo's links), at q = {Q} rad "
+            f"(hip, knee) with {LOAD:g} N on the shoe (carried above the hip: {carried}): the "
+            "model's static torques beside the hand computation "
             "τ_knee = −g sin q_hip (m_U L_t + m_t (L_t − c_t)), τ_hip = 0, and a pymunk leg "
             "of the same rods held by them (drift after 1 s) or not (after 0.3 s). "
             "tests/test_gait_stance.py asserts these and the Lagrange equation in motion."
         ),
         "table": {
-            "header": ["joint", "model (N m)", "hand (N m)", "held drift (rad)", "unheld (rad)"],
+            "header": [
+                "model",
+                "joint",
+                "model (N m)",
+                "hand (N m)",
+                "held drift (rad)",
+                "unheld (rad)",
+            ],
             "rows": [
                 [
+                    r["model"],
                     j,
                     f"{r['model_Nm'][k]:.3f}",
                     f"{r['hand_Nm'][k]:.3f}",
                     f"{r['held_drift_rad'][k]:.1e}",
                     f"{r['unheld_drift_rad'][k]:.3f}",
                 ]
+                for r in rows
                 for k, j in enumerate(("hip", "knee"))
             ],
         },
