@@ -50,6 +50,11 @@ x-dynamics: &dynamics
     backpack: 6.0
     backpack_com: 0.15
     reflected: 0.2025
+  # eq. 21's rates: q̇_d, q̈_d are the ProMP reference's own (promp_reference's rate outputs),
+  # q̇ the drive's velocity (606C), q̈ its difference low-passed at 40 Hz (2nd-order
+  # Butterworth, 7.3 ms delay): the lowest-delay filter of those measured (5, 20, 40, 45 Hz;
+  # benchmarks/leg_impedance_terms.py, docs/seed002.md)
+  acceleration_cutoff: 40.0
 
 session:
   name: leg
@@ -218,18 +223,29 @@ components:
     plugin: promp_reference
     rate: 100
     inputs: {heel_strike: left.heel_strike}
-    outputs: {hip: ref_left.hip, knee: ref_left.knee}
+    outputs: {hip: ref_left.hip, knee: ref_left.knee,
+              hip_velocity: ref_left.hip_velocity, knee_velocity: ref_left.knee_velocity,
+              hip_acceleration: ref_left.hip_acceleration,
+              knee_acceleration: ref_left.knee_acceleration}
   ref_right:
     plugin: promp_reference
     rate: 100
     inputs: {heel_strike: right.heel_strike}
-    outputs: {hip: ref_right.hip, knee: ref_right.knee}
+    outputs: {hip: ref_right.hip, knee: ref_right.knee,
+              hip_velocity: ref_right.hip_velocity, knee_velocity: ref_right.knee_velocity,
+              hip_acceleration: ref_right.hip_acceleration,
+              knee_acceleration: ref_right.knee_acceleration}
   imp_left:
     plugin: gait_impedance
     rate: 100
     inputs: {desired_hip: ref_left.hip, desired_knee: ref_left.knee,
              hip: hip_left.angle, knee: knee_left.angle,
-             stance: left.stance, load: shoe_left.load}
+             stance: left.stance, load: shoe_left.load,
+             hip_velocity: hip_left.velocity, knee_velocity: knee_left.velocity,
+             desired_hip_velocity: ref_left.hip_velocity,
+             desired_knee_velocity: ref_left.knee_velocity,
+             desired_hip_acceleration: ref_left.hip_acceleration,
+             desired_knee_acceleration: ref_left.knee_acceleration}
     outputs: {hip: imp_left.hip, knee: imp_left.knee}
     params: *dynamics
   imp_right:
@@ -237,7 +253,12 @@ components:
     rate: 100
     inputs: {desired_hip: ref_right.hip, desired_knee: ref_right.knee,
              hip: hip_right.angle, knee: knee_right.angle,
-             stance: right.stance, load: shoe_right.load}
+             stance: right.stance, load: shoe_right.load,
+             hip_velocity: hip_right.velocity, knee_velocity: knee_right.velocity,
+             desired_hip_velocity: ref_right.hip_velocity,
+             desired_knee_velocity: ref_right.knee_velocity,
+             desired_hip_acceleration: ref_right.hip_acceleration,
+             desired_knee_acceleration: ref_right.knee_acceleration}
     outputs: {hip: imp_right.hip, knee: imp_right.knee}
     params: *dynamics
   learn_left:

@@ -270,10 +270,22 @@ class GaitImpedanceParams(_Strict):
         "only splits the frame between the shoes in double support); wearer = the wearer's "
         "segments (Winter) plus the exo's, the stance leg carrying the body the shoe measures",
     )
-    stance_inertia: bool = Field(
+    stance_inertia: bool | Literal["reference", "measured"] = Field(
         False,
-        description="add the stance model's inertial term H q̈_d along the reference "
-        "(leg_dynamics.ImpedanceLaw says why it is off)",
+        description="stance τ_c's inertial term H q̈: false none, true or reference H q̈_d "
+        "along the reference, measured H q̈ at the measured q̈ (the paper's τ_d + τ_c "
+        "literally); leg_dynamics.ImpedanceLaw says why",
+    )
+    measured_acceleration: bool = Field(
+        True,
+        description="stance: eq. 21's M(q̈_d − q̈) with the measured q̈ (true) or M q̈_d "
+        "alone (false); docs/seed002.md says why",
+    )
+    stance_form: Literal["sum", "model"] = Field(
+        "sum",
+        description="the stance law: sum = the paper's τ_d + τ_c (eq. 21 with the measured "
+        "q̈), model = eq. 21's target through the stance model as in swing (no measured q̈); "
+        "leg_dynamics.ImpedanceLaw says why",
     )
     friction: float = Field(0.0, ge=0.0, description="viscous b_f (N m s/rad), eq. 22 τ_f")
     derivative_cutoff: PositiveFloat = Field(
@@ -291,6 +303,32 @@ class GaitImpedanceParams(_Strict):
         "transparent (seed 002's zero-torque mode, in which the offline model's walking "
         "data are collected)",
     )
+
+
+def impedance_law(p: GaitImpedanceParams) -> ImpedanceLaw:
+    """The law ``gait_impedance`` runs for its params (``carries``: the exo's models or the
+    wearer-carrying ones; no wearer: the ``thigh``/``shank`` links, swing only)."""
+    stance = None
+    if p.wearer is None:
+        leg = SwingLeg(Link(**p.thigh.model_dump()), Link(**p.shank.model_dump()), p.friction)
+    elif p.carries == "wearer":
+        w, e = p.wearer, p.exo
+        leg, stance = leg_models(
+            w.body_mass, w.height, e.thigh.mass, e.shank.mass, e.backpack, p.friction
+        )
+    else:
+        e = p.exo
+        exo_mass = e.backpack + 2 * (e.thigh.mass + e.shank.mass)
+        leg, stance = exo_models(
+            e.thigh.link(),
+            e.shank.link(),
+            e.backpack,
+            e.backpack_com,
+            G_ACC * (p.wearer.body_mass + exo_mass),
+            e.reflected,
+            p.friction,
+        )
+    return ImpedanceLaw(leg, p.M, p.B, p.K, stance, p.stance_inertia, p.stance_form)
 
 
 class GaitImpedance(Component):
@@ -356,27 +394,7 @@ class GaitImpedance(Component):
     def configure(self) -> None:
         self.check()
         p = self.params
-        stance = None
-        if p.wearer is None:
-            leg = SwingLeg(Link(**p.thigh.model_dump()), Link(**p.shank.model_dump()), p.friction)
-        elif p.carries == "wearer":
-            w, e = p.wearer, p.exo
-            leg, stance = leg_models(
-                w.body_mass, w.height, e.thigh.mass, e.shank.mass, e.backpack, p.friction
-            )
-        else:
-            e = p.exo
-            exo_mass = e.backpack + 2 * (e.thigh.mass + e.shank.mass)
-            leg, stance = exo_models(
-                e.thigh.link(),
-                e.shank.link(),
-                e.backpack,
-                e.backpack_com,
-                G_ACC * (p.wearer.body_mass + exo_mass),
-                e.reflected,
-                p.friction,
-            )
-        self.law = ImpedanceLaw(leg, p.M, p.B, p.K, stance, p.stance_inertia)
+        self.law = impedance_law(p)
         self._phase = (
             (self.inputs["stance"], self.inputs["load"]) if "stance" in self.inputs else None
         )
@@ -409,6 +427,8 @@ class GaitImpedance(Component):
         drive = np.array([i.value for i in self._drive], float) if self._drive else None
         ref = np.array([i.value for i in self._ref], float) if self._ref else None
         dqd, ddqd, dq, ddq = self.rates(qd, q, drive, ref)
+        if not self.params.measured_acceleration:
+            ddq = None
         load = None
         if self._phase is not None:
             stance, shoe = self._phase

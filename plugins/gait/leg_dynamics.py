@@ -206,7 +206,21 @@ class ImpedanceLaw:
     B: float = 5.0
     K: float = 10.0
     stance: StanceLeg | None = None
-    stance_inertia: bool = False
+    #: τ_c's inertial term H q̈ in stance: "none" (False), "reference" (True: H q̈_d) or
+    #: "measured" (H q̈ at the measured q̈: the paper's sum literally)
+    stance_inertia: bool | str = False
+    #: the stance law: "sum" (the paper's τ_d + τ_c above) or "model" (the swing form through
+    #: the stance model, τ_r = H q̈_ref + C q̇ + G + τ_f: no measured q̈; ``stance_inertia``
+    #: does not apply)
+    stance_form: str = "sum"
+
+    def _stance_acc(self, ddqd: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        mode = self.stance_inertia
+        if mode is True or mode == "reference":
+            return np.asarray(ddqd, float)
+        if mode == "measured":
+            return acc
+        return np.zeros(2)
 
     def torque(
         self,
@@ -223,11 +237,13 @@ class ImpedanceLaw:
         if stance_load is None or self.stance is None:
             ddq_ref = ddqd + (self.B * (dqd - dq) + self.K * (qd - q)) / self.M
             return self.leg.inverse_dynamics(q, dq, ddq_ref)
+        carried = self.stance.carried_mass(stance_load)
+        if self.stance_form == "model":
+            ddq_ref = ddqd + (self.B * (dqd - dq) + self.K * (qd - q)) / self.M
+            return self.stance.inverse_dynamics(q, dq, ddq_ref, carried)
         acc = np.zeros(2) if ddq is None else np.asarray(ddq, float)
         tau_d = self.M * (ddqd - acc) + self.B * (dqd - dq) + self.K * (qd - q)
-        carried = self.stance.carried_mass(stance_load)
-        acc_c = ddqd if self.stance_inertia else np.zeros(2)
-        return tau_d + self.stance.inverse_dynamics(q, dq, acc_c, carried)
+        return tau_d + self.stance.inverse_dynamics(q, dq, self._stance_acc(ddqd, acc), carried)
 
     def terms(
         self,
@@ -243,7 +259,8 @@ class ImpedanceLaw:
         rounding): ``K`` and ``B`` the stiffness and damping parts of eq. 21, ``M`` its
         inertial part, ``c`` eq. 22's compensation. Swing (the target through the model):
         K = H M⁻¹ K e, B = H M⁻¹ B ė, M = H q̈_d, c = C q̇ + G + τ_f. Stance (the paper's sum):
-        K = K e, B = B ė, M = M (q̈_d − q̈), c = τ_c (with H q̈_d if ``stance_inertia``)."""
+        K = K e, B = B ė, M = M (q̈_d − q̈), c = τ_c (with H q̈ as ``stance_inertia`` says);
+        stance ``stance_form: model``: as swing with the stance model's H, C q̇ + G."""
         e, de = np.asarray(qd) - q, np.asarray(dqd) - dq
         if stance_load is None or self.stance is None:
             H, C, Gv = self.leg.matrices(q, dq)
@@ -254,9 +271,22 @@ class ImpedanceLaw:
                 "M": H @ np.asarray(ddqd, float),
                 "c": c,
             }
-        acc = np.zeros(2) if ddq is None else np.asarray(ddq, float)
         carried = self.stance.carried_mass(stance_load)
-        acc_c = ddqd if self.stance_inertia else np.zeros(2)
+        if self.stance_form == "model":
+            st, zero = self.stance, np.zeros(2)
+            base = st.inverse_dynamics(q, zero, zero, carried)  # G
+
+            def h(x: np.ndarray) -> np.ndarray:  # H x (the model is linear in q̈)
+                return st.inverse_dynamics(q, zero, np.asarray(x, float), carried) - base
+
+            return {
+                "K": h(self.K * e / self.M),
+                "B": h(self.B * de / self.M),
+                "M": h(ddqd),
+                "c": st.inverse_dynamics(q, dq, zero, carried),
+            }
+        acc = np.zeros(2) if ddq is None else np.asarray(ddq, float)
+        acc_c = self._stance_acc(ddqd, acc)
         return {
             "K": self.K * e,
             "B": self.B * de,
