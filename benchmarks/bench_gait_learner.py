@@ -13,8 +13,10 @@ In a session (``--session S`` seconds of sim time, 100 Hz): a shoe load at the c
 drives ``heel_strike`` -> ``promp_reference`` -> ``gait_impedance`` and ``gait_pibb``
 (PIP-I, HRI connected, K roll-outs), each component's ``step`` timed in CPU per tick by a
 wrapper around the bound method the executive calls: the per-tick cost of the reference and
-the impedance law (swing model only, and with eq. 22's stance model switched on the
-shoe's stance phase, side by side in the same session), and the learner's step at a
+the impedance law (swing model only; with eq. 22's wearer-carrying stance model switched on
+the shoe's stance phase; and as ``leg_sim.yaml`` runs it since issue 16's fix: the exo's own
+models, the reference's rates and the drive's velocity; side by side in the same session,
+with a second ``promp_reference`` that also writes its rates), and the learner's step at a
 heel-strike tick (buffer to arrays, eqs.
 11-20, publishing ω and ω_I) apart from its ordinary ticks (one buffered row).
 
@@ -62,6 +64,11 @@ components:
   hs: {{plugin: heel_strike, rate: 100, inputs: {{in: load}}, outputs: {{out: hs, stance: stance}}}}
   ref: {{plugin: promp_reference, rate: 100, inputs: {{heel_strike: hs}},
          outputs: {{hip: qd_hip, knee: qd_knee}}}}
+  ref_rates: {{plugin: promp_reference, rate: 100, inputs: {{heel_strike: hs}},
+         outputs: {{hip: qr_hip, knee: qr_knee, hip_velocity: vr_hip, knee_velocity: vr_knee,
+                   hip_acceleration: ar_hip, knee_acceleration: ar_knee}}}}
+  vel: {{plugin: sine, rate: 100, outputs: {{out: v}},
+         params: {{amplitude: 2.0, frequency: {f}, unit: rad/s}}}}
   hip: {{plugin: sine, rate: 100, outputs: {{out: q_hip}},
          params: {{amplitude: 0.3, frequency: {f}, offset: 0.1, unit: rad}}}}
   knee: {{plugin: sine, rate: 100, outputs: {{out: q_knee}},
@@ -75,7 +82,15 @@ components:
          inputs: {{desired_hip: qd_hip, desired_knee: qd_knee, hip: q_hip, knee: q_knee,
                   stance: stance, load: load}},
          outputs: {{hip: tau_hip_st, knee: tau_knee_st}},
-         params: {{wearer: {{body_mass: 67.7, height: 1.77}}}}}}
+         params: {{wearer: {{body_mass: 67.7, height: 1.77}}, carries: wearer}}}}
+  imp_exo: {{plugin: gait_impedance, rate: 100,
+         inputs: {{desired_hip: qr_hip, desired_knee: qr_knee, hip: q_hip, knee: q_knee,
+                  stance: stance, load: load, hip_velocity: v, knee_velocity: v,
+                  desired_hip_velocity: vr_hip, desired_knee_velocity: vr_knee,
+                  desired_hip_acceleration: ar_hip, desired_knee_acceleration: ar_knee}},
+         outputs: {{hip: tau_hip_ex, knee: tau_knee_ex}},
+         params: {{wearer: {{body_mass: 67.7, height: 1.77}}, acceleration_cutoff: 40.0,
+                   exo: {{reflected: 0.2025}}}}}}
   learn: {{plugin: gait_pibb, rate: 100,
            inputs: {{heel_strike: hs, hip: q_hip, knee: q_knee, hri_hip: hri, hri_knee: hri}},
            outputs: {{mismatch: mismatch}},
@@ -88,7 +103,8 @@ def session_costs(duration: float, step: float, rollouts: int) -> list[tuple[str
     text = SESSION.format(duration=duration, f=1.0 / step, k=rollouts)
     m, lines = parse_manifest(text, "bench_gait.yaml")
     s = build_session(m, Registry.discover(), file="bench_gait.yaml", lines=lines, text=text)
-    times: dict[str, list[float]] = {"ref": [], "imp": [], "imp_stance": [], "learn": []}
+    names = ("ref", "ref_rates", "imp", "imp_stance", "imp_exo", "learn")
+    times: dict[str, list[float]] = {n: [] for n in names}
     strikes: list[bool] = []
     for name, out in times.items():
         comp = s.components[name]
@@ -109,10 +125,15 @@ def session_costs(duration: float, step: float, rollouts: int) -> list[tuple[str
     learn = np.array(times["learn"])
     return [
         ("promp_reference step (per 10 ms tick, eq. 10)", times["ref"]),
+        ("promp_reference step with its q̇_d, q̈_d outputs", times["ref_rates"]),
         ("gait_impedance step (per 10 ms tick, eqs. 21-22, swing model only)", times["imp"]),
         (
-            "gait_impedance step with the stance model (swing/stance on the load cells' phase)",
+            "gait_impedance step with the wearer-carrying stance model (carries: wearer)",
             times["imp_stance"],
+        ),
+        (
+            "gait_impedance step as leg_sim.yaml (exo's models, reference and drive rates)",
+            times["imp_exo"],
         ),
         ("gait_pibb step, ordinary tick (buffers one row)", learn[~hs].tolist()),
         (

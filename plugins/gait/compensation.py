@@ -34,18 +34,21 @@ class GaussianBasis:
         return g / g.sum(axis=1, keepdims=True)
 
     def dpsi(self, z: np.ndarray) -> np.ndarray:
-        """(T, N) dψ_i/dz: g_i' = −g_i (z − c_i)/w², normalised as ``psi``."""
-        g, d, w = self._g(z)
-        dg = -g * d / (w * w)
-        s, ds = g.sum(axis=1, keepdims=True), dg.sum(axis=1, keepdims=True)
-        return (dg * s - g * ds) / s**2
+        """(T, N) dψ_i/dz."""
+        return self.derivatives(z)[1]
 
     def ddpsi(self, z: np.ndarray) -> np.ndarray:
-        """(T, N) d²ψ_i/dz²: g_i'' = g_i (((z − c_i)/w²)² − 1/w²)."""
+        """(T, N) d²ψ_i/dz²."""
+        return self.derivatives(z)[2]
+
+    def derivatives(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ψ, dψ/dz, d²ψ/dz² from one evaluation: g_i' = −g_i (z − c_i)/w², g_i'' = g_i
+        (((z − c_i)/w²)² − 1/w²), normalised as ``psi`` (ψ is ``psi``'s to the bit)."""
         g, d, w = self._g(z)
         dg = -g * d / (w * w)
         ddg = g * ((d / (w * w)) ** 2 - 1.0 / (w * w))
-        return normalised_second_derivative(g, dg, ddg)
+        s, ds = g.sum(axis=1, keepdims=True), dg.sum(axis=1, keepdims=True)
+        return g / s, (dg * s - g * ds) / s**2, normalised_second_derivative(g, dg, ddg)
 
 
 def zoh_bins(z: np.ndarray, tau: np.ndarray, n: int) -> np.ndarray:

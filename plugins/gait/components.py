@@ -186,23 +186,25 @@ class PrompReference(Tunable, Component):
             return
         z_now = (now - self._t_hs) / self._period
         z = np.array([min(z_now, 1.0 - 1e-9)])
-        q = self._phi.phi(z)[0] @ self._w.T + self._psi.psi(z)[0] @ self._wi.T
+        if self._rates is None:
+            q = self._phi.phi(z)[0] @ self._w.T + self._psi.psi(z)[0] @ self._wi.T
+        else:
+            (phi, dphi, ddphi), (psi, dpsi, ddpsi) = (
+                self._phi.derivatives(z),
+                self._psi.derivatives(z),
+            )
+            q = phi[0] @ self._w.T + psi[0] @ self._wi.T
+            if z_now >= 1.0 - 1e-9:  # held: the reference keeps its last value
+                v = a = np.zeros(2)
+            else:
+                alpha = 1.0 / self._period  # eq. 2: z = α t
+                v = alpha * (dphi[0] @ self._w.T + dpsi[0] @ self._wi.T)
+                a = alpha**2 * (ddphi[0] @ self._w.T + ddpsi[0] @ self._wi.T)
+            for write, x in zip(self._rates, (v[0], v[1], a[0], a[1]), strict=True):
+                if write is not None:
+                    write(float(x))
         self._hip(float(q[0]))
         self._knee(float(q[1]))
-        if self._rates is not None:
-            self._write_rates(z, z_now >= 1.0 - 1e-9)
-
-    def _write_rates(self, z: np.ndarray, held: bool) -> None:
-        """q̇_d and q̈_d (class docstring) to the bound rate outputs."""
-        if held:
-            v = a = np.zeros(2)
-        else:
-            alpha = 1.0 / self._period  # eq. 2: z = α t
-            v = alpha * (self._phi.dphi(z)[0] @ self._w.T + self._psi.dpsi(z)[0] @ self._wi.T)
-            a = alpha**2 * (self._phi.ddphi(z)[0] @ self._w.T + self._psi.ddpsi(z)[0] @ self._wi.T)
-        for write, x in zip(self._rates, (v[0], v[1], a[0], a[1]), strict=True):
-            if write is not None:
-                write(float(x))
 
 
 #: promp_reference's rate outputs and gait_impedance's matching inputs

@@ -1,13 +1,21 @@
-"""Impedance control with dynamics compensation, seed 002 eqs. 21-22, for one leg in swing.
+"""Impedance control with dynamics compensation, seed 002 eqs. 21-22, for one leg.
 
 Joints q = (hip flexion, knee flexion) in rad, flexion positive (the hip: thigh forward;
-the knee: shank backward of the thigh). Swing model (the paper's two connecting rods): thigh
-and shank hanging from a fixed hip, each a rigid link (mass m, centre of mass at l_c from its
-proximal joint, inertia I about the centre of mass), gravity g. Eq. 22:
+the knee: shank backward of the thigh). Whose dynamics: the exoskeleton's (seed 002: "the
+dynamic model of the exoskeleton is required for this kind of impedance control"), by
+default (``exo_models``): its thigh and shank links, its backpack frame and the drives'
+reflected rotor inertia, as its datasheet gives them; the wearer walks on their own muscles
+("allow the user to actively deviate from the desired trajectory to his comfortable way").
+``leg_models`` (the wearer's segments from Winter's table plus the exo's, the stance leg
+carrying the body the shoe measures) is the option ``gait_impedance`` ``carries: wearer``.
+
+Swing model (the paper's two connecting rods): thigh and shank hanging from a fixed hip,
+each a rigid link (mass m, centre of mass at l_c from its proximal joint, inertia I about
+the centre of mass), gravity g, the rotors' N²J on each joint's own axis. Eq. 22:
 τ_c = H(q) q̈ + C(q, q̇) q̇ + G(q) + τ_f with viscous friction τ_f = b_f q̇.
 
-Control law: the impedance target of eq. 21 (M = 1, B = 5, K = 10 per joint) is imposed by
-evaluating eq. 22 at the acceleration the target demands,
+Control law, swing: the impedance target of eq. 21 (M = 1, B = 5, K = 10 per joint) is
+imposed by evaluating eq. 22 at the acceleration the target demands,
 q̈_ref = q̈_d + M⁻¹(B(q̇_d − q̇) + K(q_d − q)), τ_r = H q̈_ref + C q̇ + G + τ_f. With an exact
 model and no wearer torque the closed loop is M ë + B ė + K e = 0 (e = q_d − q) on every
 joint, the second-order system of eq. 21, ζ = B/(2√(MK)), ω_n = √(K/M); with H = M it is
@@ -17,13 +25,14 @@ Stance model (the paper's three connecting rods: "the dynamic model varies with 
 gait phases. For the swing phase and standing phase, the models are simplified as two
 connecting rods and three connecting rods respectively"): with the foot flat on the belt the
 ankle is a pinned base (the belt moves at a constant speed, an inertial frame), and the rods
-are the shank (ankle -> knee), the thigh (knee -> hip) and the upper body above the hip, held
+are the shank (ankle -> knee), the thigh (knee -> hip) and the upper rod above the hip, held
 upright (the trunk's pitch is not measured on the rig; the sim's pelvis is guided without
-pitch). Eq. 22 of that chain, τ_c = H q̈ + C q̇ + G for the hip and knee, is evaluated by
-Newton-Euler from the upper body down (``StanceLeg``): the upper body's mass is the load on
-this leg, which the shoe's load cells measure (``StanceLeg.carried_mass``). In stance the
-command is the paper's sum τ_r = τ_d + τ_c, by default without τ_c's inertial term
-(``ImpedanceLaw`` says why, and why not the swing form).
+pitch): for the exo its backpack frame, of which the leg carries the share its shoe's load is
+of the whole weight; for the wearer-carrying option the upper body as the shoe's load cells
+measure it (``StanceLeg.carried_mass``). Eq. 22 of that chain, τ_c = H q̈ + C q̇ + G for the
+hip and knee, is evaluated by Newton-Euler from the upper rod down (``StanceLeg``). In
+stance the command is the paper's sum τ_r = τ_d + τ_c, by default without τ_c's inertial
+term (``ImpedanceLaw`` says why, and what the options are).
 Which model applies, swing or stance, is the gait phase the shoe's load cells give (heel
 strike to toe off: stance), never the simulator's contact state.
 """
@@ -191,15 +200,26 @@ class ImpedanceLaw:
     Swing: the target imposed through the swing model, τ_r = H q̈_ref + C q̇ + G + τ_f with
     q̈_ref = q̈_d + M⁻¹(B ė + K e) (the leg's own closed loop is eq. 21's). Stance (a stance
     load given): the paper's sum τ_r = τ_d + τ_c, τ_d = M(q̈_d − q̈) + B ė + K e (eq. 21, q̈
-    the measured acceleration) and τ_c the stance model, C q̇ + G + τ_f, with its inertial
-    term H q̈_d along the reference only if ``stance_inertia``. Not the swing form: the
-    stance H moves the whole carried body (up to ~40 N m s²/rad at the knee, and the hip's
-    acceleration loads the knee), so H M⁻¹ K would turn the 10 N m/rad target into
-    hundreds, coupled across the joints; nor H q̈ at the measured q̈, a positive feedback of a
-    differentiated, delayed acceleration through that large H. And H q̈_d is off by default:
-    on the sim leg the reference's differentiated acceleration through that H asks 120 N m
-    RMS at the knee through mid stance and ~1500 N m in the 50 ms after a heel strike (where
-    a new step's reference starts), against a ±25 N m drive: bang-bang, not compensation."""
+    the measured acceleration; None: 0, i.e. M q̈_d alone) and τ_c the stance model,
+    C q̇ + G + τ_f, with its inertial term H q̈ as ``stance_inertia`` says: off (False), along
+    the reference (True / "reference": H q̈_d) or at the measured q̈ ("measured": eq. 22
+    literally). ``stance_form: "model"`` imposes the target through the stance model as in
+    swing instead (no measured q̈).
+
+    Why the defaults (measured on the sim leg, ``benchmarks/leg_impedance_terms.py``,
+    docs/seed002.md): with the wearer-carrying model the stance H moves the whole body (up to
+    ~40 N m s²/rad at the knee), so H M⁻¹ K (the swing form) would turn the 10 N m/rad
+    target into hundreds and H q̈ would feed a delayed acceleration back through that H; with
+    the exo's own model the stance H is small but its knee row is not a mass matrix's (the
+    pinned ankle's torque is not modelled: ≈ (3.3, −1.5) N m s²/rad), which makes the model
+    form a negative stiffness at the knee, and "measured" gives no fewer limited ticks. The
+    measured-q̈ part of eq. 21 itself, −M q̈, is a delayed acceleration feedback: on a driven
+    inertia J it obeys J ẍ + M ẍ(t − τ) = …, unstable for any delay τ when M > J (roots
+    e^{−sτ} = −J/M, Re s = ln(M/J)/τ, at (2k+1)/(2τ) Hz); the exo's knee drives J ≈ 0.28 kg
+    m² (its shank link and rotor; the wearer's limb is coupled through the cuff) against
+    M = 1, so the stance command limit-cycles at 9-17 Hz (the frequency following the
+    estimate's delay), bounded by the drive's ±25 N m. ``measured_acceleration: false`` in
+    ``gait_impedance`` drops it."""
 
     leg: SwingLeg = SwingLeg()
     M: float = 1.0

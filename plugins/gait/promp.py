@@ -46,14 +46,20 @@ class VonMisesBasis:
         return (db * s - b * ds) / s**2
 
     def ddphi(self, z: np.ndarray) -> np.ndarray:
-        """(T, N) d²φ_i/dz² (per unit phase²; times α² for per-second² acceleration): the
-        second derivative of eq. 5, b_i' = −b_i (2π/h) sin, b_i'' = b_i ((2π/h sin)² −
-        (2π)²/h cos)."""
+        """(T, N) d²φ_i/dz² (per unit phase²; times α² for per-second² acceleration)."""
+        return self.derivatives(z)[2]
+
+    def derivatives(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """φ, dφ/dz and d²φ/dz² (each (T, N)) from one evaluation of the unnormalised basis:
+        the second derivative of eq. 5 from b_i' = −b_i (2π/h) sin, b_i'' = b_i ((2π/h sin)²
+        − (2π)²/h cos). φ is ``phi``'s to the bit."""
         b, arg = self._b(z)
         k = 2.0 * np.pi / self.width
-        db = -b * k * np.sin(arg)
-        ddb = b * ((k * np.sin(arg)) ** 2 - (2.0 * np.pi) ** 2 / self.width * np.cos(arg))
-        return normalised_second_derivative(b, db, ddb)
+        sin = np.sin(arg)
+        db = -b * k * sin
+        ddb = b * ((k * sin) ** 2 - (2.0 * np.pi) ** 2 / self.width * np.cos(arg))
+        s, ds = b.sum(axis=1, keepdims=True), db.sum(axis=1, keepdims=True)
+        return b / s, (db * s - b * ds) / s**2, normalised_second_derivative(b, db, ddb)
 
 
 def normalised_second_derivative(b: np.ndarray, db: np.ndarray, ddb: np.ndarray) -> np.ndarray:
