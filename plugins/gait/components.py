@@ -155,7 +155,8 @@ class PrompReference(Tunable, Component):
         self._hs = self.inputs["heel_strike"]
         self._hip, self._knee = self.outputs["hip"].write, self.outputs["knee"].write
         rates = [self.outputs.get(k) for k in _RATE_OUTPUTS]
-        self._rates = None if all(r is None for r in rates) else [r and r.write for r in rates]
+        writes = [None if r is None else r.write for r in rates]
+        self._rates = None if all(w is None for w in writes) else writes
         self._phi = VonMisesBasis(self.params.n_basis, self.params.width)
         self._psi = GaussianBasis(self.params.n_basis)
         self._load()
