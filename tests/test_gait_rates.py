@@ -186,3 +186,34 @@ def test_exo_total_weight_splits_the_frame():
     _, stance = exo_models(exo_rod(2.0, 0.434), exo_rod(1.2, 0.435), 6.0, 0.15, 786.0)
     assert stance.carried_mass(393.0) == pytest.approx(3.0)
     assert abs(G_ACC * (67.7 + 6.0 + 2 * 3.2) - 785.8) < 0.1
+
+
+def _bare_link(inertia: float, cutoff: float, seconds: float = 3.0) -> np.ndarray:
+    """|q| at each 100 Hz tick of a bare link (``inertia`` kg m², no gravity, torque held
+    10 ms, integrated at 1 kHz) under the stance law's eq. 21 about q_d = 0 with M = 1, B = 5,
+    K = 10: τ = −M q̈ − B q̇ − K q, q̇ the drive's (exact) velocity, q̈ ``JointRates``' estimate
+    at ``cutoff``; from q = 0.05 rad at rest."""
+    rates = JointRates(FS, 20.0, cutoff, drive_velocity=True)
+    q, v, tau, out = np.array([0.05, 0.0]), np.zeros(2), np.zeros(2), []
+    for k in range(round(seconds * 1000)):
+        if k % 10 == 0:
+            _, _, dq, ddq = rates(np.zeros(2), q, v.copy(), None)
+            tau = -1.0 * ddq - 5.0 * dq - 10.0 * q
+            out.append(abs(q[0]))
+        v = v + tau / inertia * 1e-3
+        q = q + v * 1e-3
+    return np.array(out)
+
+
+@pytest.mark.parametrize("cutoff", [20.0, 40.0])
+def test_the_measured_acceleration_term_destabilises_a_light_link(cutoff):
+    """Eq. 21's −M q̈ is acceleration feedback of gain M = 1 kg m²: through the 100 Hz
+    estimate (delay and low-pass) a link lighter than the gain diverges, a heavier one
+    settles (the term then adds M to its inertia). The exo's knee drives ≈ 0.28 kg m² (its shank
+    link and rotor; docs/seed002.md): on this bare link unstable with either cut-off (the
+    thresholds, by bisection: J ≈ 0.59 kg m² at 20 Hz, 0.92 at 40 Hz)."""
+    light, heavy = _bare_link(0.28, cutoff), _bare_link(2.0, cutoff)
+    assert light[-100:].max() > 100 * light[:100].max()  # grows without bound
+    # decays about as (J + M) ë + B ė + K e = 0 does (its envelope e^{−B t / (2 (J + M))}:
+    # 0.19 two seconds later)
+    assert heavy[-100:].max() < 0.3 * heavy[:100].max()

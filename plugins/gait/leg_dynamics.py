@@ -213,12 +213,14 @@ class ImpedanceLaw:
     the exo's own model the stance H is small but its knee row is not a mass matrix's (the
     pinned ankle's torque is not modelled: ≈ (3.3, −1.5) N m s²/rad), which makes the model
     form a negative stiffness at the knee, and "measured" gives no fewer limited ticks. The
-    measured-q̈ part of eq. 21 itself, −M q̈, is a delayed acceleration feedback: on a driven
-    inertia J it obeys J ẍ + M ẍ(t − τ) = …, unstable for any delay τ when M > J (roots
-    e^{−sτ} = −J/M, Re s = ln(M/J)/τ, at (2k+1)/(2τ) Hz); the exo's knee drives J ≈ 0.28 kg
-    m² (its shank link and rotor; the wearer's limb is coupled through the cuff) against
-    M = 1, so the stance command limit-cycles at 9-17 Hz (the frequency following the
-    estimate's delay), bounded by the drive's ±25 N m. ``measured_acceleration: false`` in
+    measured-q̈ part of eq. 21 itself, −M q̈, is acceleration feedback of gain M = 1 kg m²
+    through a delayed, low-passed estimate: a pure delay would make it unstable for any
+    delay once M exceeds the driven inertia J (J ẍ + M ẍ(t − τ) = …: roots e^{−sτ} = −J/M);
+    the estimate's low-pass lowers that bound (on a bare link at 100 Hz: unstable below J ≈
+    0.59 kg m² with the 20 Hz estimate, 0.92 with 40 Hz, 0.09 with 5 Hz, whose 50 ms lag
+    instead puts −M q̈ out of phase with M q̈_d). The exo's knee drives J ≈ 0.28 (its shank
+    link and rotor; the wearer's limb is coupled through the cuff), and in the sessions the
+    stance command oscillates at 9-17 Hz, bounded by the drive's ±25 N m.
     ``gait_impedance`` drops it."""
 
     leg: SwingLeg = SwingLeg()
