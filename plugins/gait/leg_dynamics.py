@@ -1,13 +1,21 @@
-"""Impedance control with dynamics compensation, seed 002 eqs. 21-22, for one leg in swing.
+"""Impedance control with dynamics compensation, seed 002 eqs. 21-22, for one leg.
 
 Joints q = (hip flexion, knee flexion) in rad, flexion positive (the hip: thigh forward;
-the knee: shank backward of the thigh). Swing model (the paper's two connecting rods): thigh
-and shank hanging from a fixed hip, each a rigid link (mass m, centre of mass at l_c from its
-proximal joint, inertia I about the centre of mass), gravity g. Eq. 22:
+the knee: shank backward of the thigh). Whose dynamics: the exoskeleton's (seed 002: "the
+dynamic model of the exoskeleton is required for this kind of impedance control"), by
+default (``exo_models``): its thigh and shank links, its backpack frame and the drives'
+reflected rotor inertia, as its datasheet gives them; the wearer walks on their own muscles
+("allow the user to actively deviate from the desired trajectory to his comfortable way").
+``leg_models`` (the wearer's segments from Winter's table plus the exo's, the stance leg
+carrying the body the shoe measures) is the option ``gait_impedance`` ``carries: wearer``.
+
+Swing model (the paper's two connecting rods): thigh and shank hanging from a fixed hip,
+each a rigid link (mass m, centre of mass at l_c from its proximal joint, inertia I about
+the centre of mass), gravity g, the rotors' N²J on each joint's own axis. Eq. 22:
 τ_c = H(q) q̈ + C(q, q̇) q̇ + G(q) + τ_f with viscous friction τ_f = b_f q̇.
 
-Control law: the impedance target of eq. 21 (M = 1, B = 5, K = 10 per joint) is imposed by
-evaluating eq. 22 at the acceleration the target demands,
+Control law, swing: the impedance target of eq. 21 (M = 1, B = 5, K = 10 per joint) is
+imposed by evaluating eq. 22 at the acceleration the target demands,
 q̈_ref = q̈_d + M⁻¹(B(q̇_d − q̇) + K(q_d − q)), τ_r = H q̈_ref + C q̇ + G + τ_f. With an exact
 model and no wearer torque the closed loop is M ë + B ė + K e = 0 (e = q_d − q) on every
 joint, the second-order system of eq. 21, ζ = B/(2√(MK)), ω_n = √(K/M); with H = M it is
@@ -17,13 +25,14 @@ Stance model (the paper's three connecting rods: "the dynamic model varies with 
 gait phases. For the swing phase and standing phase, the models are simplified as two
 connecting rods and three connecting rods respectively"): with the foot flat on the belt the
 ankle is a pinned base (the belt moves at a constant speed, an inertial frame), and the rods
-are the shank (ankle -> knee), the thigh (knee -> hip) and the upper body above the hip, held
+are the shank (ankle -> knee), the thigh (knee -> hip) and the upper rod above the hip, held
 upright (the trunk's pitch is not measured on the rig; the sim's pelvis is guided without
-pitch). Eq. 22 of that chain, τ_c = H q̈ + C q̇ + G for the hip and knee, is evaluated by
-Newton-Euler from the upper body down (``StanceLeg``): the upper body's mass is the load on
-this leg, which the shoe's load cells measure (``StanceLeg.carried_mass``). In stance the
-command is the paper's sum τ_r = τ_d + τ_c, by default without τ_c's inertial term
-(``ImpedanceLaw`` says why, and why not the swing form).
+pitch): for the exo its backpack frame, of which the leg carries the share its shoe's load is
+of the whole weight; for the wearer-carrying option the upper body as the shoe's load cells
+measure it (``StanceLeg.carried_mass``). Eq. 22 of that chain, τ_c = H q̈ + C q̇ + G for the
+hip and knee, is evaluated by Newton-Euler from the upper rod down (``StanceLeg``). In
+stance the command is the paper's sum τ_r = τ_d + τ_c, by default without τ_c's inertial
+term (``ImpedanceLaw`` says why, and what the options are).
 Which model applies, swing or stance, is the gait phase the shoe's load cells give (heel
 strike to toe off: stance), never the simulator's contact state.
 """
@@ -54,6 +63,10 @@ class SwingLeg:
     shank: Link = Link(4.5, 0.43, 0.25, 0.08)
     friction: float = 0.0  # b_f, N m s/rad
     g: float = G_ACC
+    #: the drives' reflected rotor inertia N²J (kg m²) added to each joint's own diagonal of
+    #: H (hip, knee): the rotor turns N times the joint's relative rate (at the knee this
+    #: neglects the thigh's own rotation, N times smaller)
+    reflected: tuple[float, float] = (0.0, 0.0)
 
     def matrices(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, ...]:
         """H(q), C(q, q̇), G(q) in the flexion coordinates (eq. 22)."""
@@ -78,7 +91,10 @@ class SwingLeg:
         g2 = self.g * s.mass * s.com * math.sin(a1 + p2)
         Gv = np.array([g1, g2])
         T = np.diag([1.0, -1.0])  # (a1, φ2) -> (hip, knee flexion)
-        return T @ H @ T, T @ C @ T, T @ Gv
+        Hq = T @ H @ T
+        if self.reflected != (0.0, 0.0):
+            Hq = Hq + np.diag(self.reflected)
+        return Hq, T @ C @ T, T @ Gv
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """τ_c of eq. 22 (N m)."""
@@ -109,11 +125,22 @@ class StanceLeg:
     max_carried: float  # kg
     friction: float = 0.0  # b_f, N m s/rad
     g: float = G_ACC
+    #: the total weight (N) the two shoes carry; set: the upper rod is a fixed mass
+    #: (``max_carried``, the exo's backpack frame) of which this leg carries the share its
+    #: shoe's load is of that weight (``carried_mass``)
+    share_of: float | None = None
+    reflected: tuple[float, float] = (0.0, 0.0)  # N²J (kg m²) per joint, as ``SwingLeg``
 
     def carried_mass(self, load: float) -> float:
-        """The upper rod's mass (kg) from the shoe's vertical load (N): quasi-statically the
-        ground carries everything above the foot, F = g (m_foot + m_shank + m_thigh + m_U),
-        so m_U = F/g − (m_foot + m_shank + m_thigh), within [0, max_carried]."""
+        """The upper rod's mass (kg) from the shoe's vertical load (N).
+
+        Without ``share_of`` (the wearer-carrying model): quasi-statically the ground carries
+        everything above the foot, F = g (m_foot + m_shank + m_thigh + m_U), so m_U = F/g −
+        (m_foot + m_shank + m_thigh), within [0, max_carried]. With it (the exoskeleton's
+        own model): m_U = max_carried · F / share_of within [0, max_carried], the leg's share
+        of the frame in double support, all of it in single support."""
+        if self.share_of is not None:
+            return self.max_carried * min(max(load / self.share_of, 0.0), 1.0)
         m = load / self.g - self.foot - self.shank.mass - self.thigh.mass
         return min(max(m, 0.0), self.max_carried)
 
@@ -149,7 +176,10 @@ class StanceLeg:
         tau_hip = self.upper_com * f_h[0]
         f_k = t.mass * (a_t + up) + f_h
         tau_knee = t.inertia * dd1 - tau_hip + _cross(p_h - p_t, f_h) - _cross(p_k - p_t, f_k)
-        return np.array([tau_hip, tau_knee]) + self.friction * np.asarray(dq)
+        tau = np.array([tau_hip, tau_knee]) + self.friction * np.asarray(dq)
+        if self.reflected != (0.0, 0.0):
+            tau = tau + np.asarray(self.reflected) * np.asarray(ddq, float)
+        return tau
 
 
 def combined(wearer: Link, exo: Link) -> Link:
@@ -170,22 +200,49 @@ class ImpedanceLaw:
     Swing: the target imposed through the swing model, τ_r = H q̈_ref + C q̇ + G + τ_f with
     q̈_ref = q̈_d + M⁻¹(B ė + K e) (the leg's own closed loop is eq. 21's). Stance (a stance
     load given): the paper's sum τ_r = τ_d + τ_c, τ_d = M(q̈_d − q̈) + B ė + K e (eq. 21, q̈
-    the measured acceleration) and τ_c the stance model, C q̇ + G + τ_f, with its inertial
-    term H q̈_d along the reference only if ``stance_inertia``. Not the swing form: the
-    stance H moves the whole carried body (up to ~40 N m s²/rad at the knee, and the hip's
-    acceleration loads the knee), so H M⁻¹ K would turn the 10 N m/rad target into
-    hundreds, coupled across the joints; nor H q̈ at the measured q̈, a positive feedback of a
-    differentiated, delayed acceleration through that large H. And H q̈_d is off by default:
-    on the sim leg the reference's differentiated acceleration through that H asks 120 N m
-    RMS at the knee through mid stance and ~1500 N m in the 50 ms after a heel strike (where
-    a new step's reference starts), against a ±25 N m drive: bang-bang, not compensation."""
+    the measured acceleration; None: 0, i.e. M q̈_d alone) and τ_c the stance model,
+    C q̇ + G + τ_f, with its inertial term H q̈ as ``stance_inertia`` says: off (False), along
+    the reference (True / "reference": H q̈_d) or at the measured q̈ ("measured": eq. 22
+    literally). ``stance_form: "model"`` imposes the target through the stance model as in
+    swing instead (no measured q̈).
+
+    Why the defaults (measured on the sim leg, ``benchmarks/leg_impedance_terms.py``,
+    docs/seed002.md): with the wearer-carrying model the stance H moves the whole body (up to
+    ~40 N m s²/rad at the knee), so H M⁻¹ K (the swing form) would turn the 10 N m/rad
+    target into hundreds and H q̈ would feed a delayed acceleration back through that H; with
+    the exo's own model the stance H is small but its knee row is not a mass matrix's (the
+    pinned ankle's torque is not modelled: ≈ (3.3, −1.5) N m s²/rad), which makes the model
+    form a negative stiffness at the knee, and "measured" gives no fewer limited ticks. The
+    measured-q̈ part of eq. 21 itself, −M q̈, is acceleration feedback of gain M = 1 kg m²
+    through a delayed, low-passed estimate: a pure delay would make it unstable for any
+    delay once M exceeds the driven inertia J (J ẍ + M ẍ(t − τ) = …: roots e^{−sτ} = −J/M);
+    the estimate's low-pass lowers that bound (on a bare link at 100 Hz: unstable below J ≈
+    0.59 kg m² with the 20 Hz estimate, 0.92 with 40 Hz, 0.09 with 5 Hz, whose 50 ms lag
+    instead puts −M q̈ out of phase with M q̈_d). The exo's knee drives J ≈ 0.28 (its shank
+    link and rotor; the wearer's limb is coupled through the cuff), and in the sessions the
+    stance command oscillates at 9-17 Hz, bounded by the drive's ±25 N m.
+    ``gait_impedance`` drops it."""
 
     leg: SwingLeg = SwingLeg()
     M: float = 1.0
     B: float = 5.0
     K: float = 10.0
     stance: StanceLeg | None = None
-    stance_inertia: bool = False
+    #: τ_c's inertial term H q̈ in stance: "none" (False), "reference" (True: H q̈_d) or
+    #: "measured" (H q̈ at the measured q̈: the paper's sum literally)
+    stance_inertia: bool | str = False
+    #: the stance law: "sum" (the paper's τ_d + τ_c above) or "model" (the swing form through
+    #: the stance model, τ_r = H q̈_ref + C q̇ + G + τ_f: no measured q̈; ``stance_inertia``
+    #: does not apply)
+    stance_form: str = "sum"
+
+    def _stance_acc(self, ddqd: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        mode = self.stance_inertia
+        if mode is True or mode == "reference":
+            return np.asarray(ddqd, float)
+        if mode == "measured":
+            return acc
+        return np.zeros(2)
 
     def torque(
         self,
@@ -202,11 +259,62 @@ class ImpedanceLaw:
         if stance_load is None or self.stance is None:
             ddq_ref = ddqd + (self.B * (dqd - dq) + self.K * (qd - q)) / self.M
             return self.leg.inverse_dynamics(q, dq, ddq_ref)
+        carried = self.stance.carried_mass(stance_load)
+        if self.stance_form == "model":
+            ddq_ref = ddqd + (self.B * (dqd - dq) + self.K * (qd - q)) / self.M
+            return self.stance.inverse_dynamics(q, dq, ddq_ref, carried)
         acc = np.zeros(2) if ddq is None else np.asarray(ddq, float)
         tau_d = self.M * (ddqd - acc) + self.B * (dqd - dq) + self.K * (qd - q)
+        return tau_d + self.stance.inverse_dynamics(q, dq, self._stance_acc(ddqd, acc), carried)
+
+    def terms(
+        self,
+        qd: np.ndarray,
+        dqd: np.ndarray,
+        ddqd: np.ndarray,
+        q: np.ndarray,
+        dq: np.ndarray,
+        stance_load: float | None = None,
+        ddq: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """``torque``'s command split into its terms (N m per joint; they sum to it up to
+        rounding): ``K`` and ``B`` the stiffness and damping parts of eq. 21, ``M`` its
+        inertial part, ``c`` eq. 22's compensation. Swing (the target through the model):
+        K = H M⁻¹ K e, B = H M⁻¹ B ė, M = H q̈_d, c = C q̇ + G + τ_f. Stance (the paper's sum):
+        K = K e, B = B ė, M = M (q̈_d − q̈), c = τ_c (with H q̈ as ``stance_inertia`` says);
+        stance ``stance_form: model``: as swing with the stance model's H, C q̇ + G."""
+        e, de = np.asarray(qd) - q, np.asarray(dqd) - dq
+        if stance_load is None or self.stance is None:
+            H, C, Gv = self.leg.matrices(q, dq)
+            c = C @ dq + Gv + self.leg.friction * np.asarray(dq)
+            return {
+                "K": H @ (self.K * e) / self.M,
+                "B": H @ (self.B * de) / self.M,
+                "M": H @ np.asarray(ddqd, float),
+                "c": c,
+            }
         carried = self.stance.carried_mass(stance_load)
-        acc_c = ddqd if self.stance_inertia else np.zeros(2)
-        return tau_d + self.stance.inverse_dynamics(q, dq, acc_c, carried)
+        if self.stance_form == "model":
+            st, zero = self.stance, np.zeros(2)
+            base = st.inverse_dynamics(q, zero, zero, carried)  # G
+
+            def h(x: np.ndarray) -> np.ndarray:  # H x (the model is linear in q̈)
+                return st.inverse_dynamics(q, zero, np.asarray(x, float), carried) - base
+
+            return {
+                "K": h(self.K * e / self.M),
+                "B": h(self.B * de / self.M),
+                "M": h(ddqd),
+                "c": st.inverse_dynamics(q, dq, zero, carried),
+            }
+        acc = np.zeros(2) if ddq is None else np.asarray(ddq, float)
+        acc_c = self._stance_acc(ddqd, acc)
+        return {
+            "K": self.K * e,
+            "B": self.B * de,
+            "M": self.M * (np.asarray(ddqd, float) - acc),
+            "c": self.stance.inverse_dynamics(q, dq, acc_c, carried),
+        }
 
 
 def step_response(
@@ -236,7 +344,7 @@ def step_response(
 UPPER_COM_FRACTION = 0.374 * (0.818 - 0.530)
 
 
-def _rod(mass: float, length: float) -> Link:
+def exo_rod(mass: float, length: float) -> Link:
     """An exoskeleton link as a uniform rod along the wearer's segment (COM at L/2)."""
     return Link(mass, length, length / 2, mass * length**2 / 12)
 
@@ -269,10 +377,40 @@ def leg_models(
     sh = _winter("shank", body_mass, height)
     sh_ft = _winter("shank_foot", body_mass, height)
     foot = _winter("foot", body_mass, height).mass
-    thigh = combined(th, _rod(exo_thigh, th.length))
-    swing = SwingLeg(thigh, combined(sh_ft, _rod(exo_shank, sh.length)), friction)
-    stance_shank = combined(sh, _rod(exo_shank, sh.length))
+    thigh = combined(th, exo_rod(exo_thigh, th.length))
+    swing = SwingLeg(thigh, combined(sh_ft, exo_rod(exo_shank, sh.length)), friction)
+    stance_shank = combined(sh, exo_rod(exo_shank, sh.length))
     total = body_mass + backpack + 2 * (exo_thigh + exo_shank)
     rest = total - (foot + stance_shank.mass + thigh.mass)
     stance = StanceLeg(thigh, stance_shank, upper_com_fraction * height, foot, rest, friction)
+    return swing, stance
+
+
+def exo_models(
+    thigh: Link,
+    shank: Link,
+    backpack: float,
+    backpack_com: float,
+    total_weight: float,
+    reflected: float = 0.0,
+    friction: float = 0.0,
+) -> tuple[SwingLeg, StanceLeg]:
+    """Eq. 22's swing and stance models of the exoskeleton's own leg (seed 002: "the dynamic
+    model of the exoskeleton is required for this kind of impedance control"), from what its
+    datasheet gives: the exo thigh and shank links (``Link``: mass kg, length m, COM m from
+    the proximal joint, inertia kg m² about the COM), the backpack frame on the pelvis
+    (``backpack`` kg, its COM ``backpack_com`` m above the hip axis) and the drives' reflected
+    rotor inertia N²J (kg m², each joint). The wearer's segments are not in it: the wearer
+    walks on their own muscles (the paper's assistive mode lets the user "actively deviate
+    from the desired trajectory to his comfortable way").
+
+    Swing: the two exo links hanging from the hip. Stance: the exo shank, thigh and the
+    backpack frame held upright (three rods) above the exo shank's lower end, pinned with the
+    wearer's foot flat on the belt; this leg carries the frame's share its shoe's load is of
+    ``total_weight`` (N, wearer and exo: ``StanceLeg.share_of``)."""
+    rot = (reflected, reflected)
+    swing = SwingLeg(thigh, shank, friction, reflected=rot)
+    stance = StanceLeg(
+        thigh, shank, backpack_com, 0.0, backpack, friction, share_of=total_weight, reflected=rot
+    )
     return swing, stance
