@@ -29,7 +29,7 @@ from exokit.study.plan import (
     williams_square,
 )
 from exokit.study.runner import population_of, run_study
-from exokit.study.store import read_results
+from exokit.study.store import ResultStore, read_results
 from exokit.study.worker import TaskFailed, reproduces
 
 pytest.importorskip("pyarrow")
@@ -486,6 +486,32 @@ def test_a_failing_build_is_reported_not_dropped_nor_retried(tmp_path, registry)
         cli, ["study", str(study), "--out", str(tmp_path / "cli"), "--jobs", "1", "--quiet"]
     )
     assert r.exit_code == 2 and "S9" in r.output  # the CLI checks every session first
+
+
+def test_a_study_run_in_parts_keeps_every_parts_failures(tmp_path, registry):
+    """Two ``--only`` runs into one folder, each with a failing build: failed.json (what the
+    report lists) keeps both; a later run that stores a task drops its earlier failure."""
+    study = _study_with(tmp_path, "parts", "broken8: {sim.params.subject: S8}")
+    text = study.read_text().replace(
+        "broken8: {sim.params.subject: S8}",
+        "broken8: {sim.params.subject: S8}\n  broken9: {sim.params.subject: S9}",
+    )
+    study.write_text(text)
+    out = tmp_path / "out"
+    for level in ("broken8", "broken9"):
+        run_study(
+            load_study(study), registry, out, InProcessExecutor(), only={"condition": [level]}
+        )
+    failed = json.loads((out / "failed.json").read_text())
+    assert sorted("S8" in why for why in failed.values()) == [False, True]
+    assert sorted("S9" in why for why in failed.values()) == [False, True]
+    (s8,) = [k for k, why in failed.items() if "S8" in why]
+    ResultStore(out).write_failed({}, stored=[s8])
+    assert [k for k in json.loads((out / "failed.json").read_text())] == [
+        k for k in failed if k != s8
+    ]
+    ResultStore(out).write_failed({}, stored=list(failed))
+    assert not (out / "failed.json").exists()
 
 
 def test_a_seeded_sim_session_that_faults_is_not_retried(tmp_path, registry):

@@ -201,7 +201,7 @@ def run_study(
                     after_result(tid)
     finally:
         executor.close()
-        store.write_failed(failed)
+        store.write_failed(failed, ran)
         # the tables hold every stored task of the study, not only this run's selection
         n_sessions, n_trials = store.consolidate([t.id for t in planned])
     return {

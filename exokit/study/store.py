@@ -88,10 +88,15 @@ class ResultStore:
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "study.json").write_text(json.dumps(meta, indent=1, default=str))
 
-    def write_failed(self, failed: dict[str, str]) -> None:
+    def write_failed(self, failed: dict[str, str], stored: list[str]) -> None:
+        """Record this run's failures beside those of earlier runs into the same folder
+        (a study run in ``--only`` parts keeps every part's), dropping the tasks this run
+        stored after an earlier failure."""
         f = self.out / "failed.json"
-        if failed:
-            f.write_text(json.dumps(failed, indent=1))
+        earlier = json.loads(f.read_text()) if f.exists() else {}
+        merged = {k: v for k, v in earlier.items() if k not in stored} | failed
+        if merged:
+            f.write_text(json.dumps(merged, indent=1))
         elif f.exists():
             f.unlink()
 
