@@ -187,11 +187,14 @@ components:
       k_max: 130.0
       # mu, lambda, P by the rule fixed before the results (exokit_plugins.td3.weights.
       # equal_range_weights): on a pilot subject not in the study (SimPopulation().draw(14001,
-      # "pilot"), MVC envelope 2.34e-4 V, session seed 14001), the 24-trial sweep of
-      # arm3_sweep_sim.yaml; each term of eq. 8 summed over the joints spans 1 over the gain
-      # range: spans of mean e^2 (0.0158, 0.0114, 0.0288) rad^2 -> mu = 17.84 rad^-2, of mean
-      # EMG_n^4 (0.104, 0.087, 0.015) -> lambda = 4.848; P = 10 x the span = 10.
-      reward: {mu: 17.84, lam: 4.848, penalty: 10.0, overshoot: rad}
+      # "pilot"), session seed 14001), the 24-trial sweep of arm3_sweep_sim.yaml with its MVC
+      # trials (`python -m exokit_plugins.td3.pilot`); each term of eq. 8 summed over the
+      # joints spans 1 over the gain range. Re-derived on the wearer with the shoulder model
+      # (s12b; MVC envelopes 6.51, 4.93, 6.69e-4 V): spans of mean e^2 (0.0116, 0.0041,
+      # 0.1716) rad^2 -> mu = 5.336 rad^-2, of mean EMG_n^4 (0.0288, 0.0148, 0.0292) ->
+      # lambda = 13.74; P = 10 x the span = 10. (Before it, on e5ac8db's wearer, pilot MVC
+      # envelope 2.34e-4 V: mu = 17.84, lambda = 4.848.)
+      reward: {mu: 5.336, lam: 13.74, penalty: 10.0, overshoot: rad}
       values: [25.0, 40.0, 55.0, 70.0, 85.0, 100.0, 115.0, 130.0]
       design: latin
       passes: 3

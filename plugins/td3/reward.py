@@ -18,7 +18,8 @@ What seed 001 leaves unspecified, and what exokit chooses (all are parameters):
   between the extremes as in the paper; P = 1 exceeds both terms by far, the "high penalty"
   of sec. III-A. These are only the code's defaults: the shipped arm3 manifests take mu,
   lambda and P from the rule in ``weights.equal_range_weights`` applied to a pilot subject
-  not in the study (mu = 17.84 rad^-2, lambda = 4.848, P = 10; issue 14).
+  not in the study (``pilot``; on the wearer with the shoulder model mu = 5.336 rad^-2,
+  lambda = 13.74, P = 10; issue 14).
 * Eq. 9 includes the thresholds in both the penalised and the free case; exokit penalises
   strictly outside the closed interval [K_min, K_max], so K_min and K_max themselves are
   admissible gains (the paper tests 25..125 N m). For the penalty to act where the paper
