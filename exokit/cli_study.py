@@ -7,6 +7,7 @@ executor and ``exokit report RESULTS`` writes its statistics and figures.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -188,14 +189,15 @@ def register(cli: click.Group) -> None:
             summary = run_study(
                 ls, registry, folder, ex, only=sel, extra=extra, retries=retries, events=prog
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             prog.close()
+            signum = signal.Signals(getattr(exc, "signum", signal.SIGINT))
             click.echo(
-                f"exokit study: interrupted; finished tasks are stored in {folder} "
-                "(a re-run continues)",
+                f"exokit study: interrupted by {signum.name}; finished tasks are stored in "
+                f"{folder} (a re-run continues)",
                 err=True,
             )
-            sys.exit(130)
+            sys.exit(128 + int(signum))
         finally:
             prog.close()
         if make_report and summary["sessions_rows"]:

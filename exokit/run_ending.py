@@ -148,7 +148,9 @@ class SessionEnding:
         self._claim_ending()
         if isinstance(exc, KeyboardInterrupt):
             self.exit = "interrupted"
-            source, reason = "operator", f"interrupted by {self.stop_reason or 'SIGINT'}"
+            if self.stop_reason is None:  # raised, not handled: Ctrl-C, or the CLI's SIGTERM
+                self.stop_reason = _signal.Signals(getattr(exc, "signum", _signal.SIGINT)).name
+            source, reason = "operator", f"interrupted by {self.stop_reason}"
         elif isinstance(exc, GeneratorExit):  # steps() closed by its caller
             self.exit = "stopped"
             source, reason = "caller", "stopped by the caller before the session's end"

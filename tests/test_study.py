@@ -488,6 +488,41 @@ def test_a_failing_build_is_reported_not_dropped_nor_retried(tmp_path, registry)
     assert r.exit_code == 2 and "S9" in r.output  # the CLI checks every session first
 
 
+def test_sigterm_stops_an_in_process_study_without_failing_its_task(tmp_path):
+    """SIGTERM while ``exokit study --jobs 1`` runs a session: the session ends (safe state,
+    as any interrupted session), the study stops with exit 143 and says so, the interrupted
+    task is not recorded as failed, and a re-run runs it. (Before, the session's end was
+    taken for a deterministic fault and the study went on with the next task.)"""
+    import subprocess
+    import sys
+    import time
+
+    # S1 runs assisted (2 trials) first, then unassisted with 60 trials of 1.5 s
+    study = tiny_study(tmp_path, "term", "[S1]")
+    study.write_text(
+        study.read_text().replace(
+            "unassisted: {components.assist.params.gain: 0.0}",
+            "unassisted: {components.assist.params.gain: 0.0, session.trials.count: 60}",
+        )
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "exokit.cli", "study", str(study), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--jobs", "1", "--no-report"], stderr=subprocess.PIPE, text=True, cwd=tmp_path
+    )
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if " done in " in line:  # the short session is stored; the long one is being built
+            break
+    time.sleep(1.5)  # inside the long session's loop (its build takes a fraction of that)
+    proc.send_signal(signal.SIGTERM)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=120) == 143, rest
+    assert "interrupted by SIGTERM" in rest and "FAILED" not in rest
+    assert not (out / "failed.json").exists()
+    assert len(list((out / "tasks").glob("*.session.parquet"))) == 1
+
+
 def test_a_study_run_in_parts_keeps_every_parts_failures(tmp_path, registry):
     """Two ``--only`` runs into one folder, each with a failing build: failed.json (what the
     report lists) keeps both; a later run that stores a task drops its earlier failure."""

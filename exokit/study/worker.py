@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import time
 from typing import Any
 
@@ -26,6 +27,15 @@ class TaskFailed(RuntimeError):
     def __init__(self, message: str, deterministic: bool = False) -> None:
         super().__init__(message)
         self.deterministic = deterministic
+
+
+class TaskInterrupted(KeyboardInterrupt):
+    """The operator stopped the session (SIGINT / SIGTERM): the study stops too; the task is
+    neither failed nor stored, so a re-run runs it again. ``signum`` gives the exit code."""
+
+    def __init__(self, task_id: str, signame: str) -> None:
+        super().__init__(f"{task_id}: interrupted by {signame}")
+        self.signum = signal.Signals[signame]
 
 
 def reproduces(session: Any) -> bool:
@@ -141,6 +151,8 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
         summary = CyclicExecutive(session, warn=lambda msg: None).run()
     except ExokitError as exc:
         raise TaskFailed(f"{spec['id']}: {exc}", deterministic=reproduces(session)) from None
+    if summary["exit"] == "interrupted":
+        raise TaskInterrupted(spec["id"], summary.get("interrupted_by") or "SIGINT")
     if summary["exit"] != "completed":
         f = (summary.get("faults") or [{}])[0]
         raise TaskFailed(
