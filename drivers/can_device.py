@@ -54,7 +54,16 @@ from exokit.device import Device
 from exokit.errors import DeviceFault
 from exokit.frames import Frame, FrameLog
 from exokit.transport import TransportClaim
-from exokit_drivers.can_transport import CanEndpoint, can_wire, open_can_endpoint
+from exokit_drivers.can_transport import (
+    ERROR_KEY,
+    EXTENDED_KEY,
+    ID_MASK,
+    CanEndpoint,
+    can_wire,
+    frame_message,
+    open_can_endpoint,
+    raw_frame,
+)
 from exokit_models.dbc import (
     SI_UNITS,
     builtin_dbc_names,
@@ -107,6 +116,9 @@ class DbcDevice(Device):
     """
 
     Params: ClassVar[type[BaseModel]] = DbcParams
+    #: read a tick's frames as one batch on exosim (``CanEndpoint.take``); False: frame by
+    #: frame through ``recv`` there too (the path every other interface takes)
+    batch_reads: ClassVar[bool] = True
 
     def __init__(self, name, params, ctx, transport=None) -> None:
         super().__init__(name, params, ctx, transport)
@@ -117,6 +129,7 @@ class DbcDevice(Device):
         self._rx: dict[int, RxFrame] = {}
         self._other: dict[int, Any] = {}
         self._other_ext: dict[int, bool] = {}
+        self._other_payload: set[int] = set()
         self._tx_frames: list[TxFrame] = []
         self._deadline: float | None = None
         self._connected = False
@@ -181,10 +194,18 @@ class DbcDevice(Device):
         ]
         return out
 
-    def listen(self, frame_id: int, handler: Any, extended: bool = False) -> None:
-        """Register ``handler(msg)`` for a frame id handled outside :class:`RxFrame`."""
+    def listen(
+        self, frame_id: int, handler: Any, extended: bool = False, *, payload: bool = False
+    ) -> None:
+        """Register ``handler(msg)`` for a frame id handled outside :class:`RxFrame`
+        (``payload``: ``handler(data)``, the frame's bytes, which the exosim fast path
+        hands over without building a message)."""
         self._other[frame_id] = handler
         self._other_ext[frame_id] = bool(extended)
+        if payload:
+            self._other_payload.add(frame_id)
+        else:
+            self._other_payload.discard(frame_id)
 
     def acceptance_filters(self) -> list[dict[str, Any]] | None:
         """python-can ``can_filters`` passing exactly the frames this driver handles."""
@@ -309,6 +330,71 @@ class DbcDevice(Device):
             raise self.fault(
                 f"bus-off (controller in error state): {self.expected_frames()} cannot be received"
             )
+        if bus.sim_channel is not None and self.batch_reads:
+            self._read_batch(bus, now)
+        else:
+            self._read_frames(bus, now)
+
+    def _read_batch(self, bus: CanEndpoint, now: float) -> None:
+        """The exosim fast path of :meth:`read`: the tick's frames in one ``take``, each
+        raw frame checked and decoded in one pass (no message per frame); the same checks,
+        order, counters, log and outputs as :meth:`_read_frames`."""
+        rx = self._rx
+        other = self._other
+        payload = self._other_payload
+        fresh = False
+        items = self._pending
+        if items:
+            self._pending = []
+            frames = [raw_frame(m) for m in items]
+            frames += bus.take(self.params.max_frames_per_read)
+        else:
+            frames = bus.take(self.params.max_frames_per_read)
+        log = self.frame_log
+        for key, data, _t in frames:
+            if key & ERROR_KEY:
+                self.error_frames += 1
+                if key & 0x40:  # CAN_ERR_BUSOFF (socketcan error class)
+                    raise self.fault(
+                        f"bus-off reported by an error frame: "
+                        f"{self.expected_frames()} cannot be received"
+                    )
+                continue
+            self.frames_received += 1
+            fid = key & ID_MASK
+            if log.enabled:
+                log.log(
+                    Frame(
+                        now,
+                        self.name,
+                        self.bus_name,
+                        "rx",
+                        fid,
+                        bytes(data),
+                        bool(key & EXTENDED_KEY),
+                    )
+                )
+            r = rx.get(fid)
+            if r is not None:
+                self.on_frame(r, r.accept_data(data, now))
+                fresh = True
+            else:
+                h = other.get(fid)
+                if h is not None:
+                    if fid in payload:
+                        h(data)
+                    else:
+                        h(frame_message((key, data, _t), bus.sim_channel.name))
+                    fresh = True
+                else:
+                    self.frames_ignored += 1
+        self.check_timing(now)
+        if fresh and self._connected:
+            self.publish()
+
+    def _read_frames(self, bus: CanEndpoint, now: float) -> None:
+        """:meth:`read` frame by frame through python-can's ``recv``: every interface but
+        exosim (a real rig's path)."""
         rx = self._rx
         other = self._other
         fresh = False
@@ -356,12 +442,12 @@ class DbcDevice(Device):
                 )
             r = rx.get(msg.arbitration_id)
             if r is not None:
-                self.on_frame(r, r.accept(msg, now))
+                self.on_frame(r, r.accept_data(msg.data, now))
                 fresh = True
             else:
                 h = other.get(msg.arbitration_id)
                 if h is not None:
-                    h(msg)
+                    h(msg.data if msg.arbitration_id in self._other_payload else msg)
                     fresh = True
                 else:
                     self.frames_ignored += 1
@@ -411,23 +497,13 @@ class DbcDevice(Device):
         deactivating actuator)."""
         if (not self.active and not force) or self.bus is None:
             return
-        msg = can.Message(
-            arbitration_id=tx.frame_id, data=tx.pack(raw), is_extended_id=tx.is_extended
-        )
+        data = tx.pack(raw)
         if self.frame_log.enabled:
             self.frame_log.log(
-                Frame(
-                    self.now,
-                    self.name,
-                    self.bus_name,
-                    "tx",
-                    msg.arbitration_id,
-                    bytes(msg.data),
-                    msg.is_extended_id,
-                )
+                Frame(self.now, self.name, self.bus_name, "tx", tx.frame_id, data, tx.is_extended)
             )
         try:
-            self.bus.send(msg, timeout=0.0)
+            self.bus.send_frames([(tx.key, data)], timeout=0.0)
         except can.CanError as exc:
             raise self.fault(
                 f"sending frame {tx.name} (0x{tx.frame_id:03X}) failed: {exc}"

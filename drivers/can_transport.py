@@ -18,6 +18,15 @@ devices' controllers on the far end of the wire). Every device gets a
 * On ``exosim`` no draining is needed: the bus calls the transport inside ``send()``
   (``add_listener(consume=True)``), so frames reach their endpoint at once, as before.
 
+The exosim fast path (issue 18): a twin hands the bus a tick's frames in one call
+(:meth:`CanEndpoint.send_frames`, ``(key, data)`` pairs), the transport takes them as
+one batch (``SimBus.batch_listener``) and queues each at its owner as a *raw frame*
+``(key, data, timestamp)`` instead of a ``can.Message``, and a driver takes its queue in
+one call (:meth:`CanEndpoint.take`). ``recv`` still returns ``can.Message`` objects (a raw
+frame is turned into the message exosim would have delivered), so every per-frame
+consumer sees what it saw before; on every other interface ``send_frames`` sends frame by
+frame and ``take`` is the ``recv`` loop, python-can's public API, as on the rig.
+
 No thread: a python-can ``Notifier`` would run a thread beside the sim clock. Frames are
 taken when an endpoint asks (``recv`` on an empty queue polls the transport), so a
 driver's read at tick k sees exactly what was sent before it, on every interface.
@@ -44,15 +53,30 @@ from exokit.errors import DeviceFault, ManifestError, TransportUnavailable
 from exokit.transport import IN_PROCESS, Transports
 
 __all__ = [
+    "ERROR_KEY",
+    "EXTENDED_KEY",
+    "ID_MASK",
     "IN_PROCESS",
     "CanEndpoint",
     "CanTransport",
+    "RawFrame",
     "can_wire",
     "data_frame",
+    "frame_key",
+    "frame_message",
     "open_can_endpoint",
+    "raw_frame",
 ]
 
 _EXT = 1 << 29  # key bit of an extended id
+#: key bit of an extended id (a raw frame's key is ``id | EXTENDED_KEY`` then)
+EXTENDED_KEY = _EXT
+#: key bit of an error frame (its id is the error class, as python-can's)
+ERROR_KEY = 1 << 30
+#: the id bits of a key
+ID_MASK = 0x1FFFFFFF
+#: ``(key, data, timestamp)``: a frame as the exosim fast path queues and ``take`` returns it
+RawFrame = tuple[int, "bytes | bytearray", float]
 _RX_QUEUE = 65536
 _new_message = can.Message.__new__
 
@@ -78,6 +102,38 @@ def data_frame(arbitration_id: int, data: bytes | bytearray, extended: bool = Fa
 Handler = Callable[[can.Message], None]
 
 
+def frame_key(msg: can.Message) -> int:
+    """The raw-frame key of a python-can message: its id, ``EXTENDED_KEY`` for an extended
+    id, ``ERROR_KEY`` for an error frame."""
+    key = msg.arbitration_id | _EXT if msg.is_extended_id else msg.arbitration_id
+    return key | ERROR_KEY if msg.is_error_frame else key
+
+
+def raw_frame(item: can.Message | RawFrame) -> RawFrame:
+    """``item`` as a raw frame ``(key, data, timestamp)`` (a raw frame is returned as is)."""
+    if type(item) is tuple:
+        return item
+    msg = cast(can.Message, item)
+    return (frame_key(msg), msg.data, msg.timestamp)
+
+
+def frame_message(item: RawFrame, channel: Any = None) -> can.Message:
+    """The message exosim delivers for the raw frame ``item`` (a copy with its own data
+    buffer, time-stamped, ``is_rx``)."""
+    key, data, timestamp = item
+    msg = _new_message(can.Message)
+    msg.timestamp = timestamp
+    msg.arbitration_id = key & ID_MASK
+    msg.is_extended_id = bool(key & _EXT)
+    msg.is_remote_frame = msg.is_error_frame = msg.is_fd = False
+    msg.bitrate_switch = msg.error_state_indicator = False
+    msg.is_rx = True
+    msg.channel = channel
+    msg.data = bytearray(data)
+    msg.dlc = len(data)
+    return msg
+
+
 def can_wire(transport: TransportConfig) -> str:
     """``interface:channel``, the name of a wire in messages and claims."""
     return f"{transport.interface}:{transport.channel}"
@@ -100,7 +156,8 @@ class CanEndpoint:
         self.owner = owner
         self.keys: frozenset[int] = frozenset()
         self.everything = False
-        self.queue: deque[can.Message] = deque(maxlen=_RX_QUEUE)
+        #: frames for this device: messages, or raw frames of the exosim fast path
+        self.queue: deque[can.Message | RawFrame] = deque(maxlen=_RX_QUEUE)
         self.handler: Handler | None = None
         self.frames_received = 0
         self.open = True
@@ -126,6 +183,23 @@ class CanEndpoint:
             )
         self.transport.bus.send(msg, timeout)
 
+    def send_frames(self, frames: list[tuple[int, bytes]], timeout: float | None = None) -> None:
+        """Send classic data frames ``(key, data)`` (key: the id, ``| EXTENDED_KEY`` for
+        an extended one; data: ``bytes``) in order: one call on exosim
+        (``SimBus.send_frames``), frame by frame through ``send`` (with ``timeout``) on any
+        other bus. Raises ``can.CanOperationError`` as ``send`` does (then none was sent on
+        exosim)."""
+        if not self.open:
+            raise can.CanOperationError(
+                f"{self.owner}: endpoint on {self.transport.wire} is closed"
+            )
+        bus = self.transport.bus
+        if self.transport.sim_channel is not None:
+            cast(Any, bus).send_frames(frames)
+            return
+        for key, data in frames:
+            bus.send(data_frame(key & ID_MASK, data, bool(key & _EXT)), timeout)
+
     def recv(self, timeout: float | None = 0.0) -> can.Message | None:
         """The oldest frame for this device; polls the bus (waiting at most ``timeout`` s
         on a real interface) when none is queued."""
@@ -140,7 +214,38 @@ class CanEndpoint:
             self.transport.poll(timeout, self)
             if not q:
                 return None
-        return q.popleft()
+        item = q.popleft()
+        if type(item) is tuple:
+            return frame_message(item, self.transport.sim_channel.name)
+        return cast(can.Message, item)
+
+    def take(self, limit: int) -> list[RawFrame]:
+        """At most ``limit`` of the oldest frames for this device, as raw frames
+        ``(key, data, timestamp)`` in arrival order: the exosim fast path's batch read (one
+        call, no message per frame). On another interface, ``recv(0.0)`` until it has
+        nothing, so what a driver decodes is what the per-frame loop would have read."""
+        if not self.open:
+            raise can.CanOperationError(
+                f"{self.owner}: endpoint on {self.transport.wire} is closed"
+            )
+        q = self.queue
+        if self.transport._drain_bus is not None:
+            out: list[RawFrame] = []
+            for _ in range(limit):
+                msg = self.recv(0.0)
+                if msg is None:
+                    break
+                out.append(raw_frame(msg))
+            return out
+        if len(q) <= limit:
+            items = list(q)
+            q.clear()
+        else:
+            items = [q.popleft() for _ in range(limit)]
+        for item in items:
+            if type(item) is not tuple:
+                return [raw_frame(i) for i in items]
+        return cast(list[RawFrame], items)
 
     def poll(self, timeout: float | None = 0.0) -> int:
         """Take what the bus has now (handlers run, queues fill); frames for this endpoint."""
@@ -169,11 +274,11 @@ class CanEndpoint:
 
     close = shutdown
 
-    def _put(self, msg: can.Message) -> None:
+    def _put(self, msg: can.Message | RawFrame) -> None:
         self.frames_received += 1
         h = self.handler
         if h is not None:
-            h(msg)
+            h(frame_message(msg, self.transport.sim_channel.name) if type(msg) is tuple else msg)
         else:
             self.queue.append(msg)
 
@@ -183,6 +288,7 @@ class _SimBus(Protocol):
     adds to ``can.BusABC``: frames pushed to a listener inside ``send``, bus-off callbacks."""
 
     on_bus_off: list[Callable[[], None]]
+    batch_listener: Callable[[list[tuple[int, bytes]], float, str], None] | None
 
     def add_listener(self, fn: Callable[[can.Message], None], consume: bool = False) -> None: ...
 
@@ -215,6 +321,7 @@ class CanTransport:
             # exosim: frames arrive inside send(); bus-off discards what was not read
             sim_bus = cast(_SimBus, self.bus)  # (a bus with a sim_channel is exosim's)
             sim_bus.add_listener(self._dispatch, consume=True)
+            sim_bus.batch_listener = self._dispatch_batch
             sim_bus.on_bus_off.append(self._discard)
             self._drain_bus: Callable[[], None] | None = None
         else:
@@ -351,6 +458,28 @@ class CanTransport:
         for e in self._everything:
             if e is not ep:
                 e._put(msg)
+
+    def _dispatch_batch(self, frames: list[tuple[int, bytes]], now: float, channel: str) -> None:
+        """exosim's batch (``SimBus.send_frames``): each frame to the endpoint owning its
+        id as a raw frame ``(key, data, now)``, or as the message ``_dispatch`` would have
+        had to a handler; the same counters and order as frame-by-frame ``_dispatch``."""
+        owners = self._owners
+        everything = self._everything
+        for key, data in frames:
+            ep = owners.get(key)
+            if ep is not None:
+                ep.frames_received += 1
+                h = ep.handler
+                if h is None:
+                    ep.queue.append((key, data, now))
+                else:
+                    h(frame_message((key, data, now), channel))
+            elif not everything:
+                self.frames_unclaimed += 1
+                continue
+            for e in everything:
+                if e is not ep:
+                    e._put((key, data, now))
 
     def _discard(self) -> None:
         for ep in self.endpoints:

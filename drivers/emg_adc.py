@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-import can
 import numpy as np
 
 from exokit.errors import ManifestError
@@ -135,7 +134,7 @@ class CanEmgAdc(DbcDevice):
         self._index = {c: i for i, c in enumerate(p.channels)}
         self.frame_id = msg.frame_id + p.id_offset
         self.where = f"frame {msg.name} (0x{self.frame_id:03X})"
-        self.listen(self.frame_id, self._on_frame)
+        self.listen(self.frame_id, self._on_data, payload=True)
         self._reset()
 
     def _reset(self) -> None:
@@ -162,9 +161,9 @@ class CanEmgAdc(DbcDevice):
     def _fault(self, ch: int, what: str):
         return self.fault(f"{self.where} channel {ch}: {what}")
 
-    def _on_frame(self, msg: can.Message) -> None:
+    def _on_data(self, data: bytes | bytearray) -> None:
+        """One frame's payload: checks, then its samples into the block they belong to."""
         p = self.params
-        data = msg.data
         if len(data) < self.msg.length:
             raise self.fault(
                 f"{self.where}: {len(data)} data bytes, the DBC says {self.msg.length}"

@@ -133,6 +133,8 @@ class TxFrame:
         self.name = msg.name
         self.frame_id = msg.frame_id + id_offset
         self.is_extended = msg.is_extended_frame
+        #: the id as the exosim batch keys it (bit 29 set for an extended id)
+        self.key = self.frame_id | (1 << 29) if self.is_extended else self.frame_id
         names = {s.name for s in msg.signals}
         self.crc_index = crc_byte(msg, crc_signal, where) if crc == "j1850" else None
         self.crc_signal = crc_signal if crc_signal in names else None
@@ -282,7 +284,12 @@ class RxFrame:
         return self.dev.fault(f"{self.where}: {what}")
 
     def accept(self, msg: can.Message, now: float) -> dict[str, float]:
-        data = msg.data
+        """The checks of the module docstring on ``msg``'s payload (``accept_data``)."""
+        return self.accept_data(msg.data, now)
+
+    def accept_data(self, data: bytes | bytearray, now: float) -> dict[str, float]:
+        """Data signals (DBC units) of one frame's payload ``data`` received at ``now``,
+        after every check of the module docstring; a :class:`DeviceFault` otherwise."""
         if len(data) < self.length:
             raise self.fault(f"{len(data)} data bytes, the DBC says {self.length}")
         if self.crc_index is not None:

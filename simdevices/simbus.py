@@ -35,6 +35,17 @@ Hooks a twin (or a CANopen helper) needs
   is handed only to the listener and not queued (e.g. feed ``canopen.Network.notify``
   without a Notifier thread).
 
+The batch: frames without per-frame messages
+--------------------------------------------
+:meth:`SimBus.send_frames` sends a list of ``(key, data)`` frames at once (``key`` the id,
+with bit 29 set for an extended id; ``data`` immutable ``bytes``), exactly as many
+:meth:`SimBus.send` calls in a row would, in order. A bus whose only consumer takes
+batches (``bus.batch_listener = fn``, the session's CAN transport) gets
+``fn(frames, now, channel_name)`` once per batch with the frames its filters accept and
+builds no ``can.Message``; every other bus on the channel (a test's raw bus, a bus with
+per-frame listeners or without exact-id filters) and every channel listener gets the
+same copies :meth:`SimBus.send` would give it, so what they see does not change.
+
 Fault injection and bookkeeping
 -------------------------------
 * :meth:`SimChannel.set_bus_off`: while the channel is bus-off every ``send()`` raises
@@ -121,6 +132,21 @@ def _copy(msg: Message, timestamp: float, channel: Any, is_rx: bool) -> Message:
     m.is_rx = is_rx
     m.bitrate_switch = msg.bitrate_switch
     m.error_state_indicator = msg.error_state_indicator
+    return m
+
+
+def _frame(key: int, data: bytes) -> Message:
+    """The classic data frame of a batch entry ``(key, data)``."""
+    m = _new_message(Message)
+    m.timestamp = 0.0
+    m.arbitration_id = key & _ALL_EXT
+    m.is_extended_id = bool(key & _EXT)
+    m.is_remote_frame = m.is_error_frame = m.is_fd = False
+    m.bitrate_switch = m.error_state_indicator = False
+    m.is_rx = False
+    m.channel = None
+    m.data = bytearray(data)
+    m.dlc = len(data)
     return m
 
 
@@ -273,6 +299,10 @@ class SimBus(BusABC):
         self._queue: deque[Message] = deque(maxlen=int(rx_queue_size))
         self._maxlen = int(rx_queue_size)
         self._bus_listeners: list[tuple[Listener, bool]] = []
+        #: ``fn(frames, now, channel)``: takes every frame delivered to this bus in
+        #: batches of ``(key, data)`` (see :meth:`send_frames`); it must also consume
+        #: the per-frame copies (a consuming per-bus listener), which ``send`` gives it
+        self.batch_listener: Callable[[list[tuple[int, bytes]], float, str], None] | None = None
         #: called when the channel enters bus-off (a consuming listener's own queues)
         self.on_bus_off: list[Callable[[], None]] = []
         self._accept: frozenset[int] | None = None
@@ -326,6 +356,67 @@ class SimBus(BusABC):
             seen = _copy(msg, now, name, False)
             for fn in ch._listeners:
                 fn(seen)
+
+    def send_frames(self, frames: list[tuple[int, bytes]]) -> None:
+        """Send ``frames`` (``(key, data)``: id with bit 29 for an extended one, payload of
+        at most 8 bytes) in order, as that many :meth:`send` calls of classic data frames
+        would: same filters, queues, counters, listeners and time stamp. A bus with a
+        :attr:`batch_listener` and exact-id filters gets one call with the frames it
+        accepts; every other receiver gets its per-frame copies. Raises like :meth:`send`
+        (closed bus, bus-off) before anything is sent."""
+        if not self._open:
+            raise CanOperationError(f"{self.channel_info}: cannot send on a closed bus")
+        ch = self.sim_channel
+        if ch.bus_off:
+            raise CanOperationError(
+                f"{self.channel_info}: bus-off, frame 0x{frames[0][0] & _ALL_EXT:X} not sent"
+                if frames
+                else f"{self.channel_info}: bus-off"
+            )
+        if not frames:
+            return
+        if ch._listeners or self.receive_own_messages:
+            for key, data in frames:  # receivers that need messages: the per-frame path
+                self.send(_frame(key, data))
+            return
+        now = ch.now
+        name = ch.name
+        delivered = 0
+        for bus in ch.buses:
+            if bus is self:
+                continue
+            fn = bus.batch_listener
+            acc = bus._accept
+            if fn is not None and (acc is not None or bus._filters is None):
+                mine = frames if acc is None else [f for f in frames if f[0] in acc]
+                if mine:
+                    delivered += len(mine)
+                    bus.rx_count += len(mine)
+                    fn(mine, now, name)
+                continue
+            for key, data in frames:  # this bus gets what send() would give it
+                msg = _frame(key, data)
+                if acc is not None:
+                    if key not in acc:
+                        continue
+                elif bus._filters is not None and not bus._matches_filters(msg):
+                    continue
+                m = _copy(msg, now, name, True)
+                delivered += 1
+                bus.rx_count += 1
+                consumed = False
+                for fn_, consume in bus._bus_listeners:
+                    fn_(m)
+                    consumed = consumed or consume
+                if not consumed:
+                    q = bus._queue
+                    if len(q) == bus._maxlen:
+                        ch.frames_dropped += 1
+                    q.append(m)
+        n = len(frames)
+        self.tx_count += n
+        ch.frames_sent += n
+        ch.frames_delivered += delivered
 
     # -- receiving ------------------------------------------------------------------------
     def recv(self, timeout: float | None = None) -> Message | None:

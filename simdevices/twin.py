@@ -374,7 +374,8 @@ class Twin:
 class CanTwin(Twin):
     """A twin on a CAN wire: its endpoint is the device side of the session's bus of the
     device's ``(interface, channel)`` (``exokit_drivers.can_transport``), frames
-    dispatched by id; adds ``bus_off`` (exosim only), :meth:`send`, :meth:`recv_all`."""
+    dispatched by id; adds ``bus_off`` (exosim only), :meth:`send`, :meth:`send_frames`
+    (a tick's frames in one call: the exosim fast path) and :meth:`recv_all`."""
 
     fault_kinds: ClassVar[frozenset[str]] = frozenset({"dropout", "bus_off"})
 
@@ -420,6 +421,23 @@ class CanTwin(Twin):
             return False
         self.frames_sent += 1
         return True
+
+    def send_frames(self, frames: list[tuple[int, bytes]]) -> int:
+        """Send a tick's frames ``(key, data)`` (key: the id, ``| EXTENDED_KEY`` for an
+        extended one) in one call, unless the device is silent (dropout, bus-off); the
+        number sent. The same frames, order and counters as :meth:`send` for each."""
+        if not frames:
+            return 0
+        if "dropout" in self._active or (self._sim is not None and self._sim.bus_off):
+            self.frames_suppressed += len(frames)
+            return 0
+        try:
+            self.bus.send_frames(frames)
+        except can.CanOperationError:
+            self.frames_suppressed += len(frames)
+            return 0
+        self.frames_sent += len(frames)
+        return len(frames)
 
     def discard_rx(self) -> None:
         """Throw away every frame that reached the twin (a sensor that takes no commands):

@@ -145,8 +145,13 @@ class DbcTwin(CanTwin):
 
     def send_due(self, now: float) -> None:
         """Sample and send the frames due by ``now`` (a ``stuck`` device repeats its last
-        payload with a fresh counter and CRC)."""
-        for _ in range(self.due(now)):
+        payload with a fresh counter and CRC), all of them in one
+        :meth:`CanTwin.send_frames` call."""
+        n = self.due(now)
+        if not n:
+            return
+        out = []
+        for _ in range(n):
             if "stuck" in self._active and self._last is not None:
                 frames = self._last
             else:
@@ -154,7 +159,8 @@ class DbcTwin(CanTwin):
                 self.seq += 1
                 self._last = frames
             for tx, raw in frames:
-                self.send(tx.frame_id, tx.pack(raw), tx.is_extended)
+                out.append((tx.key, tx.pack(raw)))
+        self.send_frames(out)
 
     def commands(self, msgs: list, now: float) -> None:
         """Subclass hook: command frames received since the last step."""

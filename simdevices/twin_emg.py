@@ -134,12 +134,17 @@ class EmgAdcTwin(DbcTwin):
         buf = self.buf
         buf.extend(codes)
         spb = self.spb
+        out: list[tuple[int, bytes]] = []
         while len(buf) >= spb:
             block = buf[:spb]
             del buf[:spb]
-            self._send_block(block, lift)
+            self._pack_block(block, lift, out)
+        self.send_frames(out)
 
-    def _send_block(self, rows: list[list[int]], lift: dict | None) -> None:
+    def _pack_block(
+        self, rows: list[list[int]], lift: dict | None, out: list[tuple[int, bytes]]
+    ) -> None:
+        """Append the frames of one block (one per channel) to ``out``."""
         dp = self.dp
         if "stuck" in self._active and self.last_blocks is not None:
             frames = [dict(f) for f in self.last_blocks]
@@ -165,7 +170,7 @@ class EmgAdcTwin(DbcTwin):
         for raw in frames:
             if seq:
                 raw[seq] = self.block % self.seq_mod
-            self.send(tx.frame_id, tx.pack(raw), tx.is_extended)
+            out.append((tx.key, tx.pack(raw)))
         self.block += 1
 
 
