@@ -23,6 +23,7 @@ from cantools.database.can import Signal as DbcSignal
 
 from exokit.errors import DeviceFault
 from exokit_models.dbc import invalid_codes, raw_limits, usable_raw_limits
+from exokit_models.dbc_compiled import compile_accept, compile_pack
 from exokit_models.dbc_params import DbcParams
 from exokit_models.e2e import crc_byte, crc_over
 
@@ -157,6 +158,9 @@ class TxFrame:
         self._counter_bits: tuple[int, int, int, int] | None = None
         if self._layout is not None and self.counter_signal is not None:
             self._counter_bits = self._layout[self.counter_signal]
+        fast = compile_pack(self)
+        if fast is not None:  # the same bytes as the method below, in straight-line code
+            self.pack = fast  # type: ignore[method-assign]
 
     def signal(self, name: str) -> DbcSignal:
         return self._signals[name]
@@ -173,6 +177,8 @@ class TxFrame:
         return lo if r < lo else hi if r > hi else int(r)
 
     def pack(self, raw: dict[str, int], counter: int | None = None) -> bytes:
+        """Frame bytes of ``raw`` with the counter and CRC filled in (an integer layout's
+        instance runs this compiled: :func:`exokit_models.dbc_compiled.compile_pack`)."""
         layout = self._layout
         if layout is not None:  # the integer layout, only the signals given (others are 0)
             x = 0
@@ -263,12 +269,16 @@ class RxFrame:
         self.stuck_frames = p.stuck_frames
         self.max_lost = p.max_lost_frames
         self.length = msg.length
-        self._decode = FrameCodec(msg).decode
+        self.codec = FrameCodec(msg)
+        self._decode = self.codec.decode
         #: per data signal: name, invalid raw codes, scale, offset, range (None: unchecked),
         #: so accept's per-signal loop makes no dict look-ups
         self._plan = tuple(
             (n, self.invalid[n], *self.scale[n], self.limits.get(n)) for n in self.data
         )
+        fast = compile_accept(self)
+        if fast is not None:  # the same checks as ``check``, in straight-line code
+            self.accept_data = fast  # type: ignore[method-assign]
         self.reset()
 
     def reset(self) -> None:
@@ -289,7 +299,15 @@ class RxFrame:
 
     def accept_data(self, data: bytes | bytearray, now: float) -> dict[str, float]:
         """Data signals (DBC units) of one frame's payload ``data`` received at ``now``,
-        after every check of the module docstring; a :class:`DeviceFault` otherwise."""
+        after every check of the module docstring; a :class:`DeviceFault` otherwise.
+        An integer layout's instance runs this compiled
+        (:func:`exokit_models.dbc_compiled.compile_accept`), which hands every payload
+        that fails a check to :meth:`check`."""
+        return self.check(data, now)
+
+    def check(self, data: bytes | bytearray, now: float) -> dict[str, float]:
+        """:meth:`accept_data` walking the layout: the reference the compiled code
+        follows, and the path of every frame that fails a check (so its fault is this)."""
         if len(data) < self.length:
             raise self.fault(f"{len(data)} data bytes, the DBC says {self.length}")
         if self.crc_index is not None:

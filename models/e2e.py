@@ -17,7 +17,7 @@ from crccheck.crc import Crc8SaeJ1850
 
 from exokit.errors import ManifestError
 
-__all__ = ["CRC_KINDS", "J1850_TABLE", "crc8_j1850", "crc_byte", "crc_over"]
+__all__ = ["CRC_KINDS", "J1850_TABLE", "crc8_j1850", "crc_byte", "crc_init_xor", "crc_over"]
 
 #: Values of a driver's ``crc`` parameter.
 CRC_KINDS = ("j1850", "none")
@@ -34,6 +34,11 @@ def _register_table() -> tuple[int, ...]:
 J1850_TABLE = _register_table()
 _INIT = Crc8SaeJ1850._initvalue
 _XOR = Crc8SaeJ1850._xor_output
+
+
+def crc_init_xor() -> tuple[int, int]:
+    """The CRC8 J1850 register's initial value and final XOR (for compiled CRC code)."""
+    return _INIT, _XOR
 
 
 def crc8_j1850(data: Iterable[int]) -> int:
