@@ -97,8 +97,15 @@ def _spawn(tree: Path | None, device: str, ticks: int, interface: str) -> float:
     path = [str(ROOT)] if tree is None else [_tree_path(tree), str(ROOT)]
     env["PYTHONPATH"] = os.pathsep.join(path)
     out = subprocess.run(
-        [sys.executable, "-m", "benchmarks.bench_frame_batch", "--one", device, str(ticks)]
-        + [interface],
+        [
+            sys.executable,
+            "-m",
+            "benchmarks.bench_frame_batch",
+            "--one",
+            device,
+            str(ticks),
+            interface,
+        ],
         env=env,
         capture_output=True,
         text=True,
@@ -131,9 +138,7 @@ def main(argv: list[str] | None = None) -> None:
         for dev in devices:
             for iface in ifaces:
                 for name, tree in trees.items():
-                    res.setdefault((dev, iface, name), []).append(
-                        _spawn(tree, dev, a.ticks, iface)
-                    )
+                    res.setdefault((dev, iface, name), []).append(_spawn(tree, dev, a.ticks, iface))
     load1 = os.getloadavg()[0]
     print(
         f"load average {load0:.1f} before, {load1:.1f} after; {a.rounds} rounds x {a.ticks} "

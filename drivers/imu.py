@@ -16,6 +16,7 @@ Its ``deg/s`` and ``g`` are converted to rad/s and m/s^2. Each axis becomes
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -55,7 +56,7 @@ class CanImu(DbcDevice):
     def setup(self) -> None:
         p = self.params
         key = f"devices.{self.name}.params"
-        self._vals: dict[str, np.ndarray] = {}
+        self._vals: dict[str, list[float]] = {}  # latest DBC values per quantity
         self._k: dict[str, np.ndarray] = {}
         self._off: dict[str, np.ndarray] = {}
         per_msg: dict[str, tuple] = {}
@@ -65,7 +66,7 @@ class CanImu(DbcDevice):
             if not refs:
                 continue
             n = len(refs)
-            self._vals[q] = np.full(n, np.nan)
+            self._vals[q] = [math.nan] * n
             dirs = np.asarray(p.direction.get(q, [1] * n), dtype=float)
             self._off[q] = np.asarray(p.offset.get(q, [0.0] * n), dtype=float)
             k = np.zeros(n)
@@ -89,18 +90,29 @@ class CanImu(DbcDevice):
             rx = self.expect(RxFrame(self, msg, data, p.status_signals, max_step=steps))
             self._routes[rx.frame_id] = items
         self._frames = list(self._rx.values())
+        # the per-tick path on Python floats, the same IEEE operations as the arrays'
+        # ``_k * v + _off``: per quantity (name, latest values, factors, offsets)
+        self._axes = [
+            (q, v, self._k[q].tolist(), self._off[q].tolist()) for q, v in self._vals.items()
+        ]
+        self._routes_l = {
+            fid: [(self._vals[q], i, s) for q, i, s in items] for fid, items in self._routes.items()
+        }
 
     def on_frame(self, rx: RxFrame, values: dict[str, float]) -> None:
-        for q, i, s in self._routes[rx.frame_id]:
-            self._vals[q][i] = values[s]
+        for vals, i, s in self._routes_l[rx.frame_id]:
+            vals[i] = values[s]
 
     def publish(self) -> None:
         if self.params.same_sample and len(self._frames) > 1:
             seqs = {r.last_seq for r in self._frames if r.seq_signal is not None}
             if len(seqs) > 1:
                 return  # wait for every frame of this sample
-        for q, v in self._vals.items():
-            out = self.outputs.get(q)
+        outputs = self.outputs
+        for q, v, k, off in self._axes:
+            out = outputs.get(q)
             if out is not None:
-                x = self._k[q] * v + self._off[q]
-                out.write(float(x[0]) if len(x) == 1 else x)
+                if len(v) == 1:
+                    out.write(k[0] * v[0] + off[0])
+                else:
+                    out.write([a * b + c for a, b, c in zip(k, v, off, strict=True)])

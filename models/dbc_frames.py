@@ -165,13 +165,22 @@ class TxFrame:
     def signal(self, name: str) -> DbcSignal:
         return self._signals[name]
 
+    def raw_plan(self, name: str) -> tuple[int, int, float, float]:
+        """``(lo, hi, offset, scale)`` of signal ``name``: :meth:`raw` is
+        ``round((value - offset) / scale)`` clamped to ``[lo, hi]`` (a twin's sample loop
+        inlines it)."""
+        c = self._limits.get(name)
+        if c is None:
+            sig = self._signals[name]
+            c = self._limits[name] = (*usable_raw_limits(sig), sig.offset, sig.scale)
+        return c
+
     def raw(self, name: str, value: float) -> int:
         """Physical value (DBC units) of signal ``name`` -> raw code (clamped), as
         :func:`to_raw` with the signal's usable limits."""
         c = self._limits.get(name)
         if c is None:
-            sig = self._signals[name]
-            c = self._limits[name] = (*usable_raw_limits(sig), sig.offset, sig.scale)
+            c = self.raw_plan(name)
         lo, hi, offset, scale = c
         r = round((value - offset) / scale)
         return lo if r < lo else hi if r > hi else int(r)

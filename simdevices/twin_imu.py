@@ -85,6 +85,8 @@ class ImuTwin(DbcTwin):
 
     def setup(self) -> None:
         self.map: dict[str, list[tuple[int, TxFrame, str, float, float]]] = {}
+        #: ``map`` with each signal's raw-code constants (``TxFrame.raw_plan``), by frame name
+        self._codes: dict[str, list[tuple]] = {}
         order: list[str] = []
         pairs = []
         for q in QUANTITIES:
@@ -103,6 +105,9 @@ class ImuTwin(DbcTwin):
                 )
                 tx = self.frame(msg.name)
                 self.map.setdefault(q, []).append((i, tx, sig.name, k, rated))
+                self._codes.setdefault(q, []).append(
+                    (i, tx.name, sig.name, k, rated, *tx.raw_plan(sig.name))
+                )
                 pairs.append((tx, sig.name))
                 if msg.name not in order:
                     order.append(msg.name)
@@ -117,6 +122,7 @@ class ImuTwin(DbcTwin):
             self._axes = ([_AXES[a][0] for a in p.mount], np.array([_AXES[a][1] for a in p.mount]))
             self._axes_list = (self._axes[0], self._axes[1].tolist())
         self._bias_list = (self.gyro_bias.tolist(), self.accel_bias.tolist())
+        self._noise_std = np.array([p.gyro_noise] * 3 + [p.accel_noise] * 3)
         self._fused: list[float] | None = None
         self._alpha = (
             None if p.fusion_tau is None else p.fusion_tau / (p.fusion_tau + 1.0 / self.rate)
@@ -126,7 +132,6 @@ class ImuTwin(DbcTwin):
         # Python floats, element by element: the same IEEE operations in the same order as
         # the (3,)-array expressions they replace (bit-identical, several times cheaper)
         gyro, accel = self.measure()
-        p = self.params
         gyro = np.asarray(gyro, float).tolist()
         accel = np.asarray(accel, float).tolist()
         if self._axes is not None:
@@ -134,8 +139,10 @@ class ImuTwin(DbcTwin):
             gyro = [gyro[i] * k for i, k in zip(idx, sign, strict=True)]
             accel = [accel[i] * k for i, k in zip(idx, sign, strict=True)]
         gb, ab = self._bias_list
-        ng = self.rng.normal(0, p.gyro_noise, 3).tolist()
-        na = self.rng.normal(0, p.accel_noise, 3).tolist()
+        # one draw of six: the same normals, in the same order, as a gyro and an
+        # accelerometer draw of three (numpy's normal is loc + scale * z per element)
+        noise = self.rng.normal(0.0, self._noise_std).tolist()
+        ng, na = noise[:3], noise[3:]
         g = [x + b + n for x, b, n in zip(gyro, gb, ng, strict=True)]
         a = [x + b + n for x, b, n in zip(accel, ab, na, strict=True)]
         if self._active and "noise_burst" in self._active:
@@ -161,14 +168,19 @@ class ImuTwin(DbcTwin):
             incl = list(f)
         values = {"gyro": g, "accel": a, "incl": incl}
         raws: dict[str, dict[str, int]] = {tx.name: self.seq_raw(tx) for tx in self.order}
+        sna = bool(self._active) and "nan" in self._active  # DbcTwin.code's SNA codes
         code = self.code
-        for q, items in self.map.items():
+        for q, codes in self._codes.items():
             sat = False
             vq = values[q]
-            for i, tx, s, k, rated in items:
+            for i, name, s, k, rated, lo, hi, off, sc in codes:
                 v = vq[i]
                 sat = sat or abs(v) > rated
-                raws[tx.name][s] = code(tx, s, v / k)
+                if sna:
+                    raws[name][s] = code(self._tx[name], s, v / k)
+                else:  # TxFrame.raw, inlined
+                    r = round((v / k - off) / sc)
+                    raws[name][s] = lo if r < lo else hi if r > hi else int(r)
             status = self._STATUS.get(q)
             if sat and status:
                 for tx in self.order:
