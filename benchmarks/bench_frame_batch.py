@@ -39,7 +39,7 @@ DEVICES = {
     "shoe": ("load_cell", "CanShoeLoadCells", "ShoeLoadTwin", {}, 100.0),
     "imu": ("imu", "CanImu", "ImuTwin", {}, 100.0),
     "encoder": ("encoder", "CanIncrementalEncoder", "EncoderTwin", {"zero": "first"}, 250.0),
-    "emg": ("emg_adc", "CanEmgAdc", "EmgAdcTwin", {"channels": [0, 1]}, 250.0),
+    "emg": ("emg_adc", "CanEmgAdc", "EmgAdcTwin", {"channels": [0]}, 250.0),
     "valve": ("valve", "CanValve", "ValveTwin", {}, 250.0),
 }
 
@@ -69,7 +69,7 @@ def one(device: str, ticks: int, interface: str) -> dict:
         "shoe": lambda: np.array([170.0, 160.0, 250.0, 60.0]) * (1 + 0.1 * math.sin(t())),
         "imu": lambda: (np.array([0.5 * math.sin(t()), 0, 1]), np.array([0, 1.0, 9.7])),
         "encoder": lambda: 1.2 * math.sin(2 * t()),
-        "emg": lambda n: 1e-3 * np.sin(np.arange(n * 2.0).reshape(n, 2) + t()),
+        "emg": lambda n: 1e-3 * np.sin(np.arange(n * 1.0).reshape(n, 1) + t()),
         "valve": None,
     }
     rig = DeviceRig(

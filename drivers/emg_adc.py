@@ -88,7 +88,8 @@ class CanEmgAdc(DbcDevice):
             )
         msg = self.message(p.message, f"{key}.message")
         self.msg = msg
-        self._codec = FrameCodec(msg).decode
+        codec = FrameCodec(msg)
+        self._codec = codec.fast_decode or codec.decode
         self._ch = self.signal(p.channel_signal, f"{key}.channel_signal", msg.name)[1].name
         self._seq = None
         if p.seq_signal is not None:

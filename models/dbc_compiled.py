@@ -15,6 +15,8 @@ Same results by construction, and checked against the generic code in the tests:
   ``TxFrame.pack``; anything it does not handle itself (a value outside its bits, a
   counter that is not an int) goes to the generic ``TxFrame._pack_slow``, which packs or
   raises what it always did.
+* :func:`compile_decode` gives ``decode(data) -> {signal: raw}``, ``FrameCodec.decode``'s
+  dictionary built in one expression.
 * :func:`compile_accept` gives ``accept(data, now) -> {signal: value}``: every check of
   ``RxFrame.accept_data`` is evaluated before any state changes, and a payload that fails
   one (or whose length is not the DBC's) is handed to the generic ``RxFrame.check`` so the
@@ -30,9 +32,9 @@ from typing import TYPE_CHECKING, Any
 from exokit_models.e2e import J1850_TABLE, crc_init_xor
 
 if TYPE_CHECKING:
-    from exokit_models.dbc_frames import RxFrame, TxFrame
+    from exokit_models.dbc_frames import FrameCodec, RxFrame, TxFrame
 
-__all__ = ["compile_accept", "compile_pack"]
+__all__ = ["compile_accept", "compile_decode", "compile_pack"]
 
 _MISSING = object()
 
@@ -54,6 +56,26 @@ def _build(name: str, src: str, env: dict[str, Any]) -> Callable[..., Any]:
     ns: dict[str, Any] = {}
     exec(compile(src, f"<exokit_models.dbc_compiled {name}>", "exec"), env, ns)
     return ns["make"]()
+
+
+def compile_decode(codec: FrameCodec) -> Callable[[bytes | bytearray], dict[str, int]] | None:
+    """``decode(data) -> {signal: raw integer}`` of an integer layout (``FrameCodec.decode``:
+    the first ``length`` bytes, each field shifted, masked and sign-extended) as one dict
+    display, or None for a layout cantools decodes."""
+    if not codec.fast:
+        return None
+    items = []
+    for name, start, mask, sign, _lo, _hi in codec._fields:
+        v = f"(x >> {start}) & {mask}" if start else f"x & {mask}"
+        items.append(f"{name!r}: (({v}) ^ {sign}) - {sign}" if sign else f"{name!r}: {v}")
+    src = (
+        "def make():\n"
+        "    def decode(data):\n"
+        f"        x = int.from_bytes(data[:{codec.length}], 'little')\n"
+        "        return {" + ", ".join(items) + "}\n"
+        "    return decode\n"
+    )
+    return _build(codec.message.name, src, {})
 
 
 def compile_pack(tx: TxFrame) -> Callable[..., bytes] | None:

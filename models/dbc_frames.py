@@ -23,7 +23,7 @@ from cantools.database.can import Signal as DbcSignal
 
 from exokit.errors import DeviceFault
 from exokit_models.dbc import invalid_codes, raw_limits, usable_raw_limits
-from exokit_models.dbc_compiled import compile_accept, compile_pack
+from exokit_models.dbc_compiled import compile_accept, compile_decode, compile_pack
 from exokit_models.dbc_params import DbcParams
 from exokit_models.e2e import crc_byte, crc_over
 
@@ -52,7 +52,7 @@ class FrameCodec:
     cantools, so its results and errors are kept exactly.
     """
 
-    __slots__ = ("_fields", "fast", "length", "message")
+    __slots__ = ("_fields", "fast", "fast_decode", "length", "message")
 
     def __init__(self, msg: DbcMessage) -> None:
         self.message = msg
@@ -78,6 +78,8 @@ class FrameCodec:
                 )
             )
         self._fields = tuple(fields)
+        #: :meth:`decode` of the integer layout compiled to one expression (None: cantools)
+        self.fast_decode = compile_decode(self)
 
     def encode(self, raw: dict[str, Any]) -> bytes:
         """Frame bytes of a complete ``{signal: raw integer}`` mapping."""
@@ -95,16 +97,11 @@ class FrameCodec:
         return self.message.encode(raw, scaling=False, strict=False)
 
     def decode(self, data: bytes | bytearray) -> dict[str, int]:
-        """``{signal: raw integer}`` of the first ``length`` bytes of ``data``."""
-        if self.fast:
-            x = int.from_bytes(data[: self.length], "little")
-            out = {}
-            for name, start, mask, sign, _lo, _hi in self._fields:
-                v = (x >> start) & mask
-                if v & sign:
-                    v -= sign << 1
-                out[name] = v
-            return out
+        """``{signal: raw integer}`` of the first ``length`` bytes of ``data``: each field
+        shifted, masked and sign-extended (compiled, :attr:`fast_decode`), or cantools for
+        a layout that is not little-endian integers."""
+        if self.fast_decode is not None:
+            return self.fast_decode(data)
         decoded = self.message.decode(
             bytes(data[: self.length]), decode_choices=False, scaling=False
         )

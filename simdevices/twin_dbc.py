@@ -109,6 +109,11 @@ class DbcTwin(CanTwin):
                 return min(bad)
         return tx.raw(sig, value)
 
+    def sna(self) -> bool:
+        """A ``nan`` fault is active: :meth:`code` sends SNA codes (a sample loop that
+        inlines ``TxFrame.raw`` calls :meth:`code` instead while this holds)."""
+        return bool(self._active) and "nan" in self._active
+
     def burst(self, shape: Any = None, key: str = "amplitude", default: float = 0.0):
         """Noise of the active ``noise_burst`` (zero when none is active)."""
         kw = self.fault("noise_burst") if self._active else None

@@ -43,6 +43,8 @@ class TorqueSensorTwin(DbcTwin):
         names = {s.name for s in msg.signals}
         self.overload = "Overload" if "Overload" in names else None
         self.temp = "Temperature" if "Temperature" in names else None
+        #: the reported temperature's raw code (a constant)
+        self._temp_code = self.tx.raw(self.temp, self.params.temperature) if self.temp else 0
         self.bias = self.params.bias + self.rng.normal(0.0, self.params.bias_std)
         self._require_nan_codes([(self.tx, sig.name)])
 
@@ -54,7 +56,7 @@ class TorqueSensorTwin(DbcTwin):
         if self.overload and self.rated and abs(tau) > self.rated:
             raw[self.overload] = 1
         if self.temp:
-            raw[self.temp] = self.tx.raw(self.temp, self.params.temperature)
+            raw[self.temp] = self._temp_code
         return [(self.tx, raw)]
 
 
@@ -75,6 +77,8 @@ class FTSensorTwin(DbcTwin):
 
     def setup(self) -> None:
         self.axes = []
+        #: per axis: frame name, signal, factor and ``TxFrame.raw_plan`` (inlined raw codes)
+        self._codes: list[tuple] = []
         order: list[str] = []
         for i, ref in enumerate(self.dp.signals):
             msg, sig = self.resolve(ref)
@@ -82,7 +86,9 @@ class FTSensorTwin(DbcTwin):
                 sig.unit, where=sig.name, override=self.dp.si_scale.get(sig.name)
             )
             rated = max(abs(sig.minimum or 0.0), abs(sig.maximum or 0.0)) * abs(k)
-            self.axes.append((self.frame(msg.name), sig.name, k, rated))
+            tx = self.frame(msg.name)
+            self.axes.append((tx, sig.name, k, rated))
+            self._codes.append((tx.name, sig.name, k, *tx.raw_plan(sig.name)))
             if msg.name not in order:
                 order.append(msg.name)
         self.order = [self.frame(n) for n in order]
@@ -97,6 +103,11 @@ class FTSensorTwin(DbcTwin):
         if kw is not None:
             w = w + self.rng.normal(0.0, 1.0, 6) * self.rated * float(kw.get("amplitude", 1.0))
         raws: dict[str, dict[str, int]] = {tx.name: self.seq_raw(tx) for tx in self.order}
-        for (tx, s, k, _), v in zip(self.axes, w.tolist(), strict=True):
-            raws[tx.name][s] = self.code(tx, s, v / k)
+        if self.sna():
+            for (tx, s, k, _), v in zip(self.axes, w.tolist(), strict=True):
+                raws[tx.name][s] = self.code(tx, s, v / k)
+        else:
+            for (name, s, k, lo, hi, off, sc), v in zip(self._codes, w.tolist(), strict=True):
+                r = round((v / k - off) / sc)  # TxFrame.raw, inlined
+                raws[name][s] = lo if r < lo else hi if r > hi else int(r)
         return [(tx, raws[tx.name]) for tx in self.order]

@@ -45,12 +45,16 @@ class ShoeLoadTwin(DbcTwin):
 
     def setup(self) -> None:
         self.cells = []
+        #: per cell: frame name, signal, factor and ``TxFrame.raw_plan`` (inlined raw codes)
+        self._codes: list[tuple] = []
         order: list[str] = []
         lo, hi = np.zeros(_N), np.zeros(_N)
         for i, ref in enumerate(self.dp.signals):
             msg, sig = self.resolve(ref)
             k = si_factor(sig.unit, where=sig.name, override=self.dp.si_scale.get(sig.name))
-            self.cells.append((self.frame(msg.name), sig.name, k))
+            tx = self.frame(msg.name)
+            self.cells.append((tx, sig.name, k))
+            self._codes.append((tx.name, sig.name, k, *tx.raw_plan(sig.name)))
             lo[i], hi[i] = sorted((k * (sig.minimum or 0.0), k * (sig.maximum or 0.0)))
             if msg.name not in order:
                 order.append(msg.name)
@@ -71,12 +75,19 @@ class ShoeLoadTwin(DbcTwin):
         if self._active:
             v = v + self.burst(_N, default=4.0 * self.rated)
         raws: dict[str, dict[str, int]] = {tx.name: self.seq_raw(tx) for tx in self.order}
-        for (tx, s, k), x, lo, hi in zip(self.cells, v.tolist(), self._lo, self._hi, strict=True):
-            raw = raws[tx.name]
+        sna = self.sna()
+        for (tx, s, k), (name, _, _, rlo, rhi, off, sc), x, lo, hi in zip(
+            self.cells, self._codes, v.tolist(), self._lo, self._hi, strict=True
+        ):
+            raw = raws[name]
             if not lo <= x <= hi:  # the amplifier saturates at the range
                 x = lo if x < lo else hi
-                bit = self.overload.get(tx.name)
+                bit = self.overload.get(name)
                 if bit:
                     raw[bit] = 1
-            raw[s] = self.code(tx, s, x / k)
+            if sna:
+                raw[s] = self.code(tx, s, x / k)
+            else:
+                r = round((x / k - off) / sc)  # TxFrame.raw, inlined
+                raw[s] = rlo if r < rlo else rhi if r > rhi else int(r)
         return [(tx, raws[tx.name]) for tx in self.order]

@@ -101,6 +101,16 @@ def test_compiled_pack_gives_the_generic_bytes(name, msg, data):
         assert compiled.counter == generic.counter
 
 
+@pytest.mark.parametrize("name,msg", FAST, ids=[n for n, _ in FAST])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(payload=st.binary(min_size=8, max_size=9))
+def test_compiled_decode_gives_cantools_raw_values(name, msg, payload):
+    codec = FrameCodec(msg)
+    assert codec.fast_decode is not None
+    want = msg.decode(payload[: msg.length], decode_choices=False, scaling=False)
+    assert codec.decode(payload) == want
+
+
 def _owner(**params: Any):
     p = DbcParams(dbc="exokit_torque", **params)
 
