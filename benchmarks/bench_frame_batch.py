@@ -89,30 +89,28 @@ def one(device: str, ticks: int, interface: str) -> dict:
         rig.tick()
     cpu = time.process_time() - c0
     rig.close()
-    return {"us": cpu / ticks * 1e6}
+    import exokit_drivers
+
+    return {"us": cpu / ticks * 1e6, "drivers": exokit_drivers.__file__}
 
 
 def _spawn(tree: Path | None, device: str, ticks: int, interface: str) -> float:
     env = dict(os.environ)
+    # the tree's packages first (the script's own directory is sys.path[0], not ROOT)
     path = [str(ROOT)] if tree is None else [_tree_path(tree), str(ROOT)]
     env["PYTHONPATH"] = os.pathsep.join(path)
     out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "benchmarks.bench_frame_batch",
-            "--one",
-            device,
-            str(ticks),
-            interface,
-        ],
+        [sys.executable, __file__, "--one", device, str(ticks), interface],
         env=env,
         capture_output=True,
         text=True,
         check=True,
-        cwd=ROOT,
     )
-    return float(json.loads(out.stdout.strip().splitlines()[-1])["us"])
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    want = ROOT if tree is None else tree
+    if not Path(res["drivers"]).resolve().is_relative_to(want.resolve()):
+        raise RuntimeError(f"the run of {want} imported {res['drivers']}")
+    return float(res["us"])
 
 
 def main(argv: list[str] | None = None) -> None:

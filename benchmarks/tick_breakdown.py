@@ -7,20 +7,34 @@ group (drivers and twins by class) and the whole loop, median over ``--rounds`` 
 load average. The wrappers add about 1 µs per call, so parts of a few µs read high.
 
     python -m benchmarks.tick_breakdown [--manifest leg_sim] [--seconds 5] [--rounds 3]
+        [--base DIR]
+
+With ``--base DIR`` (a source tree, e.g. from ``git archive``) every round runs the base
+and this tree alternately in fresh subprocesses (each tree's packages first on
+``PYTHONPATH``) and the table has both columns and their ratio.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-from exokit.executive import CyclicExecutive
-from tests import helpers_rigs as H
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a file (--base's subprocesses): this tree's helpers
+    sys.path.append(str(ROOT))
+
+from benchmarks.bench_session_transport import _tree_path  # noqa: E402
+from exokit.executive import CyclicExecutive  # noqa: E402
+from tests import helpers_rigs as H  # noqa: E402
 
 _ns = time.process_time_ns
 
@@ -64,12 +78,81 @@ def one_round(manifest: str, seconds: float) -> tuple[dict[str, float], float]:
     return {k: v / 1e3 / ticks for k, v in acc.items()}, loop / 1e3 / ticks
 
 
+def _spawn(tree: Path | None, manifest: str, seconds: float) -> tuple[dict[str, float], float]:
+    """One round in a fresh process of ``tree`` (None: this tree)."""
+    env = dict(os.environ)
+    path = [str(ROOT)] if tree is None else [_tree_path(tree), str(ROOT)]
+    env["PYTHONPATH"] = os.pathsep.join(path)
+    out = subprocess.run(
+        [sys.executable, __file__, "--one", manifest, str(seconds)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    want = ROOT if tree is None else tree
+    if not Path(res["drivers"]).resolve().is_relative_to(want.resolve()):
+        raise RuntimeError(f"the run of {want} imported {res['drivers']}")
+    return res["parts"], res["loop"]
+
+
+def _compare(a: argparse.Namespace) -> None:
+    for tree in (a.base.resolve(), None):  # warm-up: numba's caches of each tree
+        _spawn(tree, a.manifest, 0.2)
+    load0 = os.getloadavg()
+    runs: dict[str, list[tuple[dict[str, float], float]]] = {"base": [], "this": []}
+    for _ in range(a.rounds):
+        runs["base"].append(_spawn(a.base.resolve(), a.manifest, a.seconds))
+        runs["this"].append(_spawn(None, a.manifest, a.seconds))
+    load1 = os.getloadavg()
+    first = runs["base"][0][0]
+    parts = sorted(
+        {k for r, _ in runs["base"] + runs["this"] for k in r}, key=lambda k: -first.get(k, 0)
+    )
+    print(
+        f"{a.manifest}: {a.seconds:g} s x {a.rounds} rounds per tree, alternating, load "
+        f"{load0[0]:.2f} -> {load1[0]:.2f}; CPU µs per tick, median (min..max)\n"
+    )
+    print("| part | base | this | this / base |\n|---|---|---|---|")
+    med = statistics.median
+
+    def cell(xs: list[float]) -> str:
+        return f"{med(xs):.1f} ({min(xs):.1f}..{max(xs):.1f})"
+
+    rows = [
+        (k, [r.get(k, 0.0) for r, _ in runs["base"]], [r.get(k, 0.0) for r, _ in runs["this"]])
+        for k in parts
+    ]
+    rows.append(
+        (
+            "**whole run (incl. activation)**",
+            [t for _, t in runs["base"]],
+            [t for _, t in runs["this"]],
+        )
+    )
+    for k, b, t in rows:
+        ratio = f"{med(t) / med(b):.2f}" if med(b) else "—"
+        print(f"| {k} | {cell(b)} | {cell(t)} | {ratio} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--manifest", default="leg_sim")
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--base", type=Path, default=None, help="source tree to compare against")
+    ap.add_argument("--one", nargs=2, help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.one:
+        import exokit_drivers
+
+        parts, loop = one_round(a.one[0], float(a.one[1]))
+        print(json.dumps({"parts": parts, "loop": loop, "drivers": exokit_drivers.__file__}))
+        return
+    if a.base is not None:
+        _compare(a)
+        return
     load0 = os.getloadavg()
     rounds = [one_round(a.manifest, a.seconds) for _ in range(a.rounds)]
     load1 = os.getloadavg()

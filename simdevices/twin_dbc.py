@@ -109,7 +109,7 @@ class DbcTwin(CanTwin):
                 return min(bad)
         return tx.raw(sig, value)
 
-    def sna(self) -> bool:
+    def nan_active(self) -> bool:
         """A ``nan`` fault is active: :meth:`code` sends SNA codes (a sample loop that
         inlines ``TxFrame.raw`` calls :meth:`code` instead while this holds)."""
         return bool(self._active) and "nan" in self._active

@@ -103,7 +103,7 @@ class FTSensorTwin(DbcTwin):
         if kw is not None:
             w = w + self.rng.normal(0.0, 1.0, 6) * self.rated * float(kw.get("amplitude", 1.0))
         raws: dict[str, dict[str, int]] = {tx.name: self.seq_raw(tx) for tx in self.order}
-        if self.sna():
+        if self.nan_active():
             for (tx, s, k, _), v in zip(self.axes, w.tolist(), strict=True):
                 raws[tx.name][s] = self.code(tx, s, v / k)
         else:

@@ -75,7 +75,7 @@ class ShoeLoadTwin(DbcTwin):
         if self._active:
             v = v + self.burst(_N, default=4.0 * self.rated)
         raws: dict[str, dict[str, int]] = {tx.name: self.seq_raw(tx) for tx in self.order}
-        sna = self.sna()
+        sna = self.nan_active()
         for (tx, s, k), (name, _, _, rlo, rhi, off, sc), x, lo, hi in zip(
             self.cells, self._codes, v.tolist(), self._lo, self._hi, strict=True
         ):
