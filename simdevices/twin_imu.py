@@ -122,7 +122,6 @@ class ImuTwin(DbcTwin):
             self._axes = ([_AXES[a][0] for a in p.mount], np.array([_AXES[a][1] for a in p.mount]))
             self._axes_list = (self._axes[0], self._axes[1].tolist())
         self._bias_list = (self.gyro_bias.tolist(), self.accel_bias.tolist())
-        self._noise_std = np.array([p.gyro_noise] * 3 + [p.accel_noise] * 3)
         self._fused: list[float] | None = None
         self._alpha = (
             None if p.fusion_tau is None else p.fusion_tau / (p.fusion_tau + 1.0 / self.rate)
@@ -139,10 +138,9 @@ class ImuTwin(DbcTwin):
             gyro = [gyro[i] * k for i, k in zip(idx, sign, strict=True)]
             accel = [accel[i] * k for i, k in zip(idx, sign, strict=True)]
         gb, ab = self._bias_list
-        # one draw of six: the same normals, in the same order, as a gyro and an
-        # accelerometer draw of three (numpy's normal is loc + scale * z per element)
-        noise = self.rng.normal(0.0, self._noise_std).tolist()
-        ng, na = noise[:3], noise[3:]
+        p = self.params
+        ng = self.rng.normal(0, p.gyro_noise, 3).tolist()
+        na = self.rng.normal(0, p.accel_noise, 3).tolist()
         g = [x + b + n for x, b, n in zip(gyro, gb, ng, strict=True)]
         a = [x + b + n for x, b, n in zip(accel, ab, na, strict=True)]
         if self._active and "noise_burst" in self._active:
