@@ -384,7 +384,7 @@ class DbcDevice(Device):
                     if fid in payload:
                         h(data)
                     else:
-                        h(frame_message((key, data, _t), bus.sim_channel.name))
+                        h(frame_message((key, data, _t), bus.transport.sim_name))
                     fresh = True
                 else:
                     self.frames_ignored += 1

@@ -215,9 +215,9 @@ class CanEndpoint:
             if not q:
                 return None
         item = q.popleft()
-        if type(item) is tuple:
-            return frame_message(item, self.transport.sim_channel.name)
-        return cast(can.Message, item)
+        if isinstance(item, tuple):
+            return frame_message(item, self.transport.sim_name)
+        return item
 
     def take(self, limit: int) -> list[RawFrame]:
         """At most ``limit`` of the oldest frames for this device, as raw frames
@@ -278,7 +278,7 @@ class CanEndpoint:
         self.frames_received += 1
         h = self.handler
         if h is not None:
-            h(frame_message(msg, self.transport.sim_channel.name) if type(msg) is tuple else msg)
+            h(frame_message(msg, self.transport.sim_name) if isinstance(msg, tuple) else msg)
         else:
             self.queue.append(msg)
 
@@ -308,6 +308,8 @@ class CanTransport:
         self._user_filters = "can_filters" in opts
         self.bus: can.BusABC = can.Bus(**transports.bus_args(self.interface, self.channel), **opts)
         self.sim_channel = getattr(self.bus, "sim_channel", None)
+        #: the exosim channel's name (the ``channel`` of the messages it delivers), or None
+        self.sim_name: str | None = None if self.sim_channel is None else self.sim_channel.name
         self.endpoints: list[CanEndpoint] = []
         self._owners: dict[int, CanEndpoint] = {}
         self._everything: tuple[CanEndpoint, ...] = ()

@@ -115,4 +115,4 @@ class CanImu(DbcDevice):
                 if len(v) == 1:
                     out.write(k[0] * v[0] + off[0])
                 else:
-                    out.write([a * b + c for a, b, c in zip(k, v, off, strict=True)])
+                    out.write(np.array([a * b + c for a, b, c in zip(k, v, off, strict=True)]))

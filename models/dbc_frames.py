@@ -284,7 +284,7 @@ class RxFrame:
         )
         fast = compile_accept(self)
         if fast is not None:  # the same checks as ``check``, in straight-line code
-            self.accept_data = fast  # type: ignore[method-assign]
+            self.accept_data = fast  # type: ignore[method-assign,assignment]
         self.reset()
 
     def reset(self) -> None:
