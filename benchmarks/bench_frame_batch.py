@@ -21,12 +21,10 @@ import json
 import math
 import os
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
 
-from benchmarks.bench_session_transport import _tree_path
+from benchmarks.tree_runs import run_in_tree
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -95,22 +93,7 @@ def one(device: str, ticks: int, interface: str) -> dict:
 
 
 def _spawn(tree: Path | None, device: str, ticks: int, interface: str) -> float:
-    env = dict(os.environ)
-    # the tree's packages first (the script's own directory is sys.path[0], not ROOT)
-    path = [str(ROOT)] if tree is None else [_tree_path(tree), str(ROOT)]
-    env["PYTHONPATH"] = os.pathsep.join(path)
-    out = subprocess.run(
-        [sys.executable, __file__, "--one", device, str(ticks), interface],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    want = ROOT if tree is None else tree
-    if not Path(res["drivers"]).resolve().is_relative_to(want.resolve()):
-        raise RuntimeError(f"the run of {want} imported {res['drivers']}")
-    return float(res["us"])
+    return float(run_in_tree(__file__, tree, ["--one", device, str(ticks), interface])["us"])
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -20,7 +20,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from collections import defaultdict
@@ -32,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a file (--base's subprocesses): this tree's helpers
     sys.path.append(str(ROOT))
 
-from benchmarks.bench_session_transport import _tree_path  # noqa: E402
+from benchmarks.tree_runs import run_in_tree  # noqa: E402
 from exokit.executive import CyclicExecutive  # noqa: E402
 from tests import helpers_rigs as H  # noqa: E402
 
@@ -80,20 +79,7 @@ def one_round(manifest: str, seconds: float) -> tuple[dict[str, float], float]:
 
 def _spawn(tree: Path | None, manifest: str, seconds: float) -> tuple[dict[str, float], float]:
     """One round in a fresh process of ``tree`` (None: this tree)."""
-    env = dict(os.environ)
-    path = [str(ROOT)] if tree is None else [_tree_path(tree), str(ROOT)]
-    env["PYTHONPATH"] = os.pathsep.join(path)
-    out = subprocess.run(
-        [sys.executable, __file__, "--one", manifest, str(seconds)],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    want = ROOT if tree is None else tree
-    if not Path(res["drivers"]).resolve().is_relative_to(want.resolve()):
-        raise RuntimeError(f"the run of {want} imported {res['drivers']}")
+    res = run_in_tree(__file__, tree, ["--one", manifest, str(seconds)])
     return res["parts"], res["loop"]
 
 

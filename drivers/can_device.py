@@ -353,27 +353,12 @@ class DbcDevice(Device):
         log = self.frame_log
         for key, data, _t in frames:
             if key & ERROR_KEY:
-                self.error_frames += 1
-                if key & 0x40:  # CAN_ERR_BUSOFF (socketcan error class)
-                    raise self.fault(
-                        f"bus-off reported by an error frame: "
-                        f"{self.expected_frames()} cannot be received"
-                    )
+                self._error_frame(key & ID_MASK)
                 continue
             self.frames_received += 1
             fid = key & ID_MASK
             if log.enabled:
-                log.log(
-                    Frame(
-                        now,
-                        self.name,
-                        self.bus_name,
-                        "rx",
-                        fid,
-                        bytes(data),
-                        bool(key & EXTENDED_KEY),
-                    )
-                )
+                self._log_rx(now, fid, data, bool(key & EXTENDED_KEY))
             r = rx.get(fid)
             if r is not None:
                 self.on_frame(r, r.accept_data(data, now))
@@ -420,26 +405,11 @@ class DbcDevice(Device):
                 if msg is None:
                     break
             if msg.is_error_frame:
-                self.error_frames += 1
-                if msg.arbitration_id & 0x40:  # CAN_ERR_BUSOFF (socketcan error class)
-                    raise self.fault(
-                        f"bus-off reported by an error frame: "
-                        f"{self.expected_frames()} cannot be received"
-                    )
+                self._error_frame(msg.arbitration_id)
                 continue
             self.frames_received += 1
             if log.enabled:
-                log.log(
-                    Frame(
-                        now,
-                        self.name,
-                        self.bus_name,
-                        "rx",
-                        msg.arbitration_id,
-                        bytes(msg.data),
-                        msg.is_extended_id,
-                    )
-                )
+                self._log_rx(now, msg.arbitration_id, msg.data, msg.is_extended_id)
             r = rx.get(msg.arbitration_id)
             if r is not None:
                 self.on_frame(r, r.accept_data(msg.data, now))
@@ -454,6 +424,18 @@ class DbcDevice(Device):
         self.check_timing(now)
         if fresh and self._connected:
             self.publish()
+
+    def _error_frame(self, error_class: int) -> None:
+        """Count an error frame; bus-off (``CAN_ERR_BUSOFF``, SocketCAN's class 0x40) is a
+        fault."""
+        self.error_frames += 1
+        if error_class & 0x40:
+            raise self.fault(
+                f"bus-off reported by an error frame: {self.expected_frames()} cannot be received"
+            )
+
+    def _log_rx(self, now: float, frame_id: int, data: bytes | bytearray, ext: bool) -> None:
+        self.frame_log.log(Frame(now, self.name, self.bus_name, "rx", frame_id, bytes(data), ext))
 
     def check_timing(self, now: float) -> None:
         """Connection check until every expected frame was heard once, then staleness."""

@@ -77,6 +77,8 @@ from typing import Any
 
 from can import BusABC, BusState, CanOperationError, Message
 
+from exokit_drivers.can_transport import data_frame
+
 __all__ = ["SimBus", "SimChannel", "channel", "channels", "reset_channels", "set_time"]
 
 Listener = Callable[[Message], None]
@@ -137,17 +139,7 @@ def _copy(msg: Message, timestamp: float, channel: Any, is_rx: bool) -> Message:
 
 def _frame(key: int, data: bytes) -> Message:
     """The classic data frame of a batch entry ``(key, data)``."""
-    m = _new_message(Message)
-    m.timestamp = 0.0
-    m.arbitration_id = key & _ALL_EXT
-    m.is_extended_id = bool(key & _EXT)
-    m.is_remote_frame = m.is_error_frame = m.is_fd = False
-    m.bitrate_switch = m.error_state_indicator = False
-    m.is_rx = False
-    m.channel = None
-    m.data = bytearray(data)
-    m.dlc = len(data)
-    return m
+    return data_frame(key & _ALL_EXT, data, bool(key & _EXT))
 
 
 class SimChannel:
@@ -336,19 +328,8 @@ class SimBus(BusABC):
                     continue
             elif bus._filters is not None and not bus._matches_filters(msg):
                 continue
-            m = _copy(msg, now, name, bus is not self)
+            bus._deliver(_copy(msg, now, name, bus is not self))
             delivered += 1
-            bus.rx_count += 1
-            consumed = False
-            if bus._bus_listeners:
-                for fn, consume in bus._bus_listeners:
-                    fn(m)
-                    consumed = consumed or consume
-            if not consumed:
-                q = bus._queue
-                if len(q) == bus._maxlen:
-                    ch.frames_dropped += 1
-                q.append(m)
         self.tx_count += 1
         ch.frames_sent += 1
         ch.frames_delivered += delivered
@@ -356,6 +337,19 @@ class SimBus(BusABC):
             seen = _copy(msg, now, name, False)
             for fn in ch._listeners:
                 fn(seen)
+
+    def _deliver(self, m: Message) -> None:
+        """Hand a copy sent on the channel to this bus: its listeners, else its queue."""
+        self.rx_count += 1
+        consumed = False
+        for fn, consume in self._bus_listeners:
+            fn(m)
+            consumed = consumed or consume
+        if not consumed:
+            q = self._queue
+            if len(q) == self._maxlen:
+                self.sim_channel.frames_dropped += 1
+            q.append(m)
 
     def send_frames(self, frames: list[tuple[int, bytes]]) -> None:
         """Send ``frames`` (``(key, data)``: id with bit 29 for an extended one, payload of
@@ -401,18 +395,8 @@ class SimBus(BusABC):
                         continue
                 elif bus._filters is not None and not bus._matches_filters(msg):
                     continue
-                m = _copy(msg, now, name, True)
+                bus._deliver(_copy(msg, now, name, True))
                 delivered += 1
-                bus.rx_count += 1
-                consumed = False
-                for fn_, consume in bus._bus_listeners:
-                    fn_(m)
-                    consumed = consumed or consume
-                if not consumed:
-                    q = bus._queue
-                    if len(q) == bus._maxlen:
-                        ch.frames_dropped += 1
-                    q.append(m)
         n = len(frames)
         self.tx_count += n
         ch.frames_sent += n

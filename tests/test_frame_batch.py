@@ -24,6 +24,7 @@ from conftest import SHARED
 from helpers_can import Rig, close_sim_buses, unique_channel
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_twins_can import CASES as TWIN_CASES
 
 from exokit.device import TransportConfig
 from exokit.errors import DeviceFault
@@ -31,10 +32,9 @@ from exokit.testing import DeviceRig
 from exokit.transport import Transports
 from exokit_drivers.can_transport import EXTENDED_KEY, open_can_endpoint
 from exokit_drivers.emg_adc import CanEmgAdc
-from exokit_drivers.encoder import CanAbsoluteEncoder, CanIncrementalEncoder
 from exokit_drivers.imu import CanImu
 from exokit_drivers.load_cell import CanShoeLoadCells
-from exokit_drivers.torque_sensor import CanForceTorqueSensor, CanTorqueSensor
+from exokit_drivers.torque_sensor import CanTorqueSensor
 from exokit_drivers.valve import CanValve
 from exokit_models.dbc import builtin_dbc_names, load_dbc, raw_limits
 from exokit_models.dbc_frames import FrameCodec, RxFrame, TxFrame
@@ -216,15 +216,10 @@ def _make(driver, twin, params, measure, interface, rate, batch: bool, actuate=N
     return rig
 
 
+#: test_twins_can's driver/twin cases (torque, F/T, both encoders, IMU) and the classes
+#: it compares elsewhere or not at all
 CLASSES = {
-    "torque": (CanTorqueSensor, T.TorqueSensorTwin, {}, lambda t: 20 * math.sin(3 * t), 100),
-    "ft": (
-        CanForceTorqueSensor,
-        T.FTSensorTwin,
-        {},
-        lambda t: np.array([20, 2, 640, 0.3, 15, -0.2]) * math.cos(2 * t),
-        100,
-    ),
+    **TWIN_CASES,
     "shoe": (
         CanShoeLoadCells,
         T.ShoeLoadTwin,
@@ -232,26 +227,18 @@ CLASSES = {
         lambda t: np.array([170.0, 160.0, 250.0, 60.0]) * (1 + 0.2 * math.sin(5 * t)),
         100,
     ),
-    "imu": (
-        CanImu,
-        T.ImuTwin,
-        {},
-        lambda t: (np.array([0.5 * math.sin(t), 0, 1]), np.array([0, 1.0, 9.7])),
-        200,
-    ),
-    "encoder": (
-        CanIncrementalEncoder,
-        T.EncoderTwin,
-        {"zero": "first"},
-        lambda t: 1.2 * math.sin(2 * t),
-        500,
-    ),
-    "abs_encoder": (CanAbsoluteEncoder, T.AbsEncoderTwin, {}, lambda t: 8 * math.sin(t), 500),
     "emg": (
         CanEmgAdc,
         T.EmgAdcTwin,
         {"channels": [0, 1, 2]},
         lambda t, n: 1e-3 * np.sin(np.arange(3.0 * n).reshape(n, 3) + 40 * t),
+        250,
+    ),
+    "emg_one_channel": (
+        CanEmgAdc,
+        T.EmgAdcTwin,
+        {"channels": [0]},
+        lambda t, n: 1e-3 * np.sin(np.arange(1.0 * n).reshape(n, 1) + 40 * t),
         250,
     ),
     "valve": (CanValve, T.ValveTwin, {}, None, 250),
