@@ -21,10 +21,11 @@ import can
 import numpy as np
 import pytest
 from conftest import SHARED
-from helpers_can import Rig, close_sim_buses, unique_channel
+from helpers_can import close_sim_buses, unique_channel
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_twins_can import CASES as TWIN_CASES
+from test_twins_can import make
 
 from exokit.device import TransportConfig
 from exokit.errors import DeviceFault
@@ -199,20 +200,18 @@ def test_compiled_accept_gives_the_generic_values_and_faults(name, msg, stuck):
 
 # -- the batch against frame by frame ----------------------------------------------------------
 def _make(driver, twin, params, measure, interface, rate, batch: bool, actuate=None):
-    box: list = []
-    io = TwinIO(measure=(lambda *a: measure(box[0].now, *a)) if measure else None, actuate=actuate)
-    rig = Rig(
+    """test_twins_can's rig, its driver reading as one batch on exosim or frame by frame."""
+    rig = make(
         driver,
+        twin,
         params,
-        rate=rate,
+        measure=measure,
+        actuate=actuate,
         interface=interface,
-        twin_cls=twin,
-        io=io,
+        rate=rate,
         seed=5,
-        channel=unique_channel(interface),
     )
     rig.dev.batch_reads = batch
-    box.append(rig)
     return rig
 
 
