@@ -77,8 +77,6 @@ from typing import Any
 
 from can import BusABC, BusState, CanOperationError, Message
 
-from exokit_drivers.can_transport import data_frame
-
 __all__ = ["SimBus", "SimChannel", "channel", "channels", "reset_channels", "set_time"]
 
 Listener = Callable[[Message], None]
@@ -138,8 +136,19 @@ def _copy(msg: Message, timestamp: float, channel: Any, is_rx: bool) -> Message:
 
 
 def _frame(key: int, data: bytes) -> Message:
-    """The classic data frame of a batch entry ``(key, data)``."""
-    return data_frame(key & _ALL_EXT, data, bool(key & _EXT))
+    """The classic data frame of a batch entry ``(key, data)`` (built here, not with
+    ``exokit_drivers.can_transport.data_frame``: the simulator imports no driver code)."""
+    m = _new_message(Message)
+    m.timestamp = 0.0
+    m.arbitration_id = key & _ALL_EXT
+    m.is_extended_id = bool(key & _EXT)
+    m.is_remote_frame = m.is_error_frame = m.is_fd = False
+    m.bitrate_switch = m.error_state_indicator = False
+    m.is_rx = False
+    m.channel = None
+    m.data = bytearray(data)
+    m.dlc = len(data)
+    return m
 
 
 class SimChannel:
