@@ -23,6 +23,7 @@ from cantools.database.can import Signal as DbcSignal
 
 from exokit.errors import DeviceFault
 from exokit_models.dbc import invalid_codes, raw_limits, usable_raw_limits
+from exokit_models.dbc_compiled import compile_accept, compile_decode, compile_pack
 from exokit_models.dbc_params import DbcParams
 from exokit_models.e2e import crc_byte, crc_over
 
@@ -51,7 +52,7 @@ class FrameCodec:
     cantools, so its results and errors are kept exactly.
     """
 
-    __slots__ = ("_fields", "fast", "length", "message")
+    __slots__ = ("_fields", "fast", "fast_decode", "length", "message")
 
     def __init__(self, msg: DbcMessage) -> None:
         self.message = msg
@@ -77,6 +78,8 @@ class FrameCodec:
                 )
             )
         self._fields = tuple(fields)
+        #: :meth:`decode` of the integer layout compiled to one expression (None: cantools)
+        self.fast_decode = compile_decode(self)
 
     def encode(self, raw: dict[str, Any]) -> bytes:
         """Frame bytes of a complete ``{signal: raw integer}`` mapping."""
@@ -94,16 +97,11 @@ class FrameCodec:
         return self.message.encode(raw, scaling=False, strict=False)
 
     def decode(self, data: bytes | bytearray) -> dict[str, int]:
-        """``{signal: raw integer}`` of the first ``length`` bytes of ``data``."""
-        if self.fast:
-            x = int.from_bytes(data[: self.length], "little")
-            out = {}
-            for name, start, mask, sign, _lo, _hi in self._fields:
-                v = (x >> start) & mask
-                if v & sign:
-                    v -= sign << 1
-                out[name] = v
-            return out
+        """``{signal: raw integer}`` of the first ``length`` bytes of ``data``: each field
+        shifted, masked and sign-extended (compiled, :attr:`fast_decode`), or cantools for
+        a layout that is not little-endian integers."""
+        if self.fast_decode is not None:
+            return self.fast_decode(data)
         decoded = self.message.decode(
             bytes(data[: self.length]), decode_choices=False, scaling=False
         )
@@ -133,6 +131,8 @@ class TxFrame:
         self.name = msg.name
         self.frame_id = msg.frame_id + id_offset
         self.is_extended = msg.is_extended_frame
+        #: the id as the exosim batch keys it (bit 29 set for an extended id)
+        self.key = self.frame_id | (1 << 29) if self.is_extended else self.frame_id
         names = {s.name for s in msg.signals}
         self.crc_index = crc_byte(msg, crc_signal, where) if crc == "j1850" else None
         self.crc_signal = crc_signal if crc_signal in names else None
@@ -155,22 +155,36 @@ class TxFrame:
         self._counter_bits: tuple[int, int, int, int] | None = None
         if self._layout is not None and self.counter_signal is not None:
             self._counter_bits = self._layout[self.counter_signal]
+        fast = compile_pack(self)
+        if fast is not None:  # the same bytes as the method below, in straight-line code
+            self.pack = fast  # type: ignore[method-assign]
 
     def signal(self, name: str) -> DbcSignal:
         return self._signals[name]
+
+    def raw_plan(self, name: str) -> tuple[int, int, float, float]:
+        """``(lo, hi, offset, scale)`` of signal ``name``: :meth:`raw` is
+        ``round((value - offset) / scale)`` clamped to ``[lo, hi]`` (a twin's sample loop
+        inlines it)."""
+        c = self._limits.get(name)
+        if c is None:
+            sig = self._signals[name]
+            c = self._limits[name] = (*usable_raw_limits(sig), sig.offset, sig.scale)
+        return c
 
     def raw(self, name: str, value: float) -> int:
         """Physical value (DBC units) of signal ``name`` -> raw code (clamped), as
         :func:`to_raw` with the signal's usable limits."""
         c = self._limits.get(name)
         if c is None:
-            sig = self._signals[name]
-            c = self._limits[name] = (*usable_raw_limits(sig), sig.offset, sig.scale)
+            c = self.raw_plan(name)
         lo, hi, offset, scale = c
         r = round((value - offset) / scale)
         return lo if r < lo else hi if r > hi else int(r)
 
     def pack(self, raw: dict[str, int], counter: int | None = None) -> bytes:
+        """Frame bytes of ``raw`` with the counter and CRC filled in (an integer layout's
+        instance runs this compiled: :func:`exokit_models.dbc_compiled.compile_pack`)."""
         layout = self._layout
         if layout is not None:  # the integer layout, only the signals given (others are 0)
             x = 0
@@ -261,12 +275,16 @@ class RxFrame:
         self.stuck_frames = p.stuck_frames
         self.max_lost = p.max_lost_frames
         self.length = msg.length
-        self._decode = FrameCodec(msg).decode
+        self.codec = FrameCodec(msg)
+        self._decode = self.codec.decode
         #: per data signal: name, invalid raw codes, scale, offset, range (None: unchecked),
         #: so accept's per-signal loop makes no dict look-ups
         self._plan = tuple(
             (n, self.invalid[n], *self.scale[n], self.limits.get(n)) for n in self.data
         )
+        fast = compile_accept(self)
+        if fast is not None:  # the same checks as ``check``, in straight-line code
+            self.accept_data = fast  # type: ignore[method-assign,assignment]
         self.reset()
 
     def reset(self) -> None:
@@ -282,7 +300,20 @@ class RxFrame:
         return self.dev.fault(f"{self.where}: {what}")
 
     def accept(self, msg: can.Message, now: float) -> dict[str, float]:
-        data = msg.data
+        """The checks of the module docstring on ``msg``'s payload (``accept_data``)."""
+        return self.accept_data(msg.data, now)
+
+    def accept_data(self, data: bytes | bytearray, now: float) -> dict[str, float]:
+        """Data signals (DBC units) of one frame's payload ``data`` received at ``now``,
+        after every check of the module docstring; a :class:`DeviceFault` otherwise.
+        An integer layout's instance runs this compiled
+        (:func:`exokit_models.dbc_compiled.compile_accept`), which hands every payload
+        that fails a check to :meth:`check`."""
+        return self.check(data, now)
+
+    def check(self, data: bytes | bytearray, now: float) -> dict[str, float]:
+        """:meth:`accept_data` walking the layout: the reference the compiled code
+        follows, and the path of every frame that fails a check (so its fault is this)."""
         if len(data) < self.length:
             raise self.fault(f"{len(data)} data bytes, the DBC says {self.length}")
         if self.crc_index is not None:
