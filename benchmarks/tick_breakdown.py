@@ -20,20 +20,15 @@ import argparse
 import json
 import os
 import statistics
-import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a file (--base's subprocesses): this tree's helpers
-    sys.path.append(str(ROOT))
-
-from benchmarks.tree_runs import run_in_tree  # noqa: E402
-from exokit.executive import CyclicExecutive  # noqa: E402
-from tests import helpers_rigs as H  # noqa: E402
+from benchmarks.tree_runs import run_in_tree
+from exokit.executive import CyclicExecutive
+from tests import helpers_rigs as H
 
 _ns = time.process_time_ns
 
