@@ -137,7 +137,11 @@ def _rx_state(rx: RxFrame) -> tuple:
     )
 
 
-@pytest.mark.parametrize("name,msg", FAST, ids=[n for n, _ in FAST])
+#: The messages a driver reads data from (a frame of only CRC and counter has nothing to accept).
+WITH_DATA = [(n, m) for n, m in FAST if any(s.name not in ("CRC8", "Counter") for s in m.signals)]
+
+
+@pytest.mark.parametrize("name,msg", WITH_DATA, ids=[n for n, _ in WITH_DATA])
 @pytest.mark.parametrize("stuck", [None, 3])
 def test_compiled_accept_gives_the_generic_values_and_faults(name, msg, stuck):
     """A stream of good, corrupted, repeated, skipped, short and out-of-range frames: the
@@ -148,8 +152,6 @@ def test_compiled_accept_gives_the_generic_values_and_faults(name, msg, stuck):
     crc = "j1850" if has_crc else "none"
     owner = _owner(crc=crc, max_lost_frames=1, stuck_frames=stuck)
     data_sigs = [s.name for s in msg.signals if s.name not in ("CRC8", "Counter")]
-    if not data_sigs:
-        pytest.skip("no data signal")
     status = [s for s in data_sigs if s in ("Overload", "CellFault", "Fault")]
     data_sigs = [s for s in data_sigs if s not in status]
     steps = {data_sigs[0]: 0.25 * (msg.signals[0].maximum or 1.0) + 1.0}
