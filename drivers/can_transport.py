@@ -51,6 +51,7 @@ from can.typechecking import CanFilter
 from exokit.device import TransportConfig
 from exokit.errors import DeviceFault, ManifestError, TransportUnavailable
 from exokit.transport import IN_PROCESS, Transports
+from exokit_models.can_frames import ERROR_KEY, EXTENDED_KEY, ID_MASK, key_message
 
 __all__ = [
     "ERROR_KEY",
@@ -68,35 +69,16 @@ __all__ = [
     "raw_frame",
 ]
 
-_EXT = 1 << 29  # key bit of an extended id
-#: key bit of an extended id (a raw frame's key is ``id | EXTENDED_KEY`` then)
-EXTENDED_KEY = _EXT
-#: key bit of an error frame (its id is the error class, as python-can's)
-ERROR_KEY = 1 << 30
-#: the id bits of a key
-ID_MASK = 0x1FFFFFFF
 #: ``(key, data, timestamp)``: a frame as the exosim fast path queues and ``take`` returns it
 RawFrame = tuple[int, "bytes | bytearray", float]
 _RX_QUEUE = 65536
-_new_message = can.Message.__new__
 
 
 def data_frame(arbitration_id: int, data: bytes | bytearray, extended: bool = False) -> can.Message:
     """``can.Message(arbitration_id=..., data=..., is_extended_id=...)`` of a classic data
-    frame without the constructor's argument checks (the per-frame path of drivers and
-    twins: the caller's id and payload of at most 8 bytes are valid by construction). The
-    data are copied, so the caller may reuse its buffer."""
-    msg = _new_message(can.Message)
-    msg.timestamp = 0.0
-    msg.arbitration_id = arbitration_id
-    msg.is_extended_id = extended
-    msg.is_remote_frame = msg.is_error_frame = msg.is_fd = False
-    msg.bitrate_switch = msg.error_state_indicator = False
-    msg.is_rx = True
-    msg.channel = None
-    msg.data = bytearray(data)
-    msg.dlc = len(msg.data)
-    return msg
+    frame without the constructor's argument checks (:func:`~exokit_models.can_frames.key_message`
+    of its key). The data are copied, so the caller may reuse its buffer."""
+    return key_message(arbitration_id | EXTENDED_KEY if extended else arbitration_id, data)
 
 
 Handler = Callable[[can.Message], None]
@@ -105,7 +87,7 @@ Handler = Callable[[can.Message], None]
 def frame_key(msg: can.Message) -> int:
     """The raw-frame key of a python-can message: its id, ``EXTENDED_KEY`` for an extended
     id, ``ERROR_KEY`` for an error frame."""
-    key = msg.arbitration_id | _EXT if msg.is_extended_id else msg.arbitration_id
+    key = msg.arbitration_id | EXTENDED_KEY if msg.is_extended_id else msg.arbitration_id
     return key | ERROR_KEY if msg.is_error_frame else key
 
 
@@ -121,17 +103,7 @@ def frame_message(item: RawFrame, channel: Any = None) -> can.Message:
     """The message exosim delivers for the raw frame ``item`` (a copy with its own data
     buffer, time-stamped, ``is_rx``)."""
     key, data, timestamp = item
-    msg = _new_message(can.Message)
-    msg.timestamp = timestamp
-    msg.arbitration_id = key & ID_MASK
-    msg.is_extended_id = bool(key & _EXT)
-    msg.is_remote_frame = msg.is_error_frame = msg.is_fd = False
-    msg.bitrate_switch = msg.error_state_indicator = False
-    msg.is_rx = True
-    msg.channel = channel
-    msg.data = bytearray(data)
-    msg.dlc = len(data)
-    return msg
+    return key_message(key, data, timestamp, channel)
 
 
 def can_wire(transport: TransportConfig) -> str:
@@ -141,7 +113,7 @@ def can_wire(transport: TransportConfig) -> str:
 
 def id_key(frame_id: int, extended: bool) -> int:
     """Dispatch key of a frame id (extended ids carry bit 29)."""
-    return frame_id | _EXT if extended else frame_id
+    return frame_id | EXTENDED_KEY if extended else frame_id
 
 
 class CanEndpoint:
@@ -198,7 +170,7 @@ class CanEndpoint:
             cast(Any, bus).send_frames(frames)
             return
         for key, data in frames:
-            bus.send(data_frame(key & ID_MASK, data, bool(key & _EXT)), timeout)
+            bus.send(key_message(key, data), timeout)
 
     def recv(self, timeout: float | None = 0.0) -> can.Message | None:
         """The oldest frame for this device; polls the bus (waiting at most ``timeout`` s
@@ -367,7 +339,7 @@ class CanTransport:
                 if other is not None and other is not ep:
                     raise DeviceFault(
                         ep.owner,
-                        f"id 0x{k & ~_EXT:03X} on bus {self.wire} is "
+                        f"id 0x{k & ~EXTENDED_KEY:03X} on bus {self.wire} is "
                         f"owned by {other.owner!r} and {ep.owner!r}",
                     )
             ep.keys, ep.everything = keys, False
@@ -389,9 +361,9 @@ class CanTransport:
         else:
             filters = [
                 {
-                    "can_id": k & ~_EXT,
-                    "can_mask": 0x1FFFFFFF if k & _EXT else 0x7FF,
-                    "extended": bool(k & _EXT),
+                    "can_id": k & ~EXTENDED_KEY,
+                    "can_mask": 0x1FFFFFFF if k & EXTENDED_KEY else 0x7FF,
+                    "extended": bool(k & EXTENDED_KEY),
                 }
                 for k in sorted(self._owners)
             ]
@@ -445,7 +417,7 @@ class CanTransport:
             for each in self.endpoints:
                 each._put(msg)
             return
-        key = msg.arbitration_id | _EXT if msg.is_extended_id else msg.arbitration_id
+        key = msg.arbitration_id | EXTENDED_KEY if msg.is_extended_id else msg.arbitration_id
         ep = self._owners.get(key)
         if ep is not None:  # CanEndpoint._put, inlined (the per-frame path)
             ep.frames_received += 1

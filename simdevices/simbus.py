@@ -77,6 +77,8 @@ from typing import Any
 
 from can import BusABC, BusState, CanOperationError, Message
 
+from exokit_models.can_frames import EXTENDED_KEY, ID_MASK, key_message
+
 __all__ = ["SimBus", "SimChannel", "channel", "channels", "reset_channels", "set_time"]
 
 Listener = Callable[[Message], None]
@@ -85,8 +87,6 @@ Listener = Callable[[Message], None]
 DEFAULT_RX_QUEUE = 65536
 
 _new_message = Message.__new__
-_EXT = 1 << 29  # key bit of an extended id in the exact-id acceptance sets
-_ALL_EXT = 0x1FFFFFFF
 _ALL_STD = 0x7FF
 
 
@@ -100,14 +100,14 @@ def _exact_ids(filters: Any) -> frozenset[int] | None:
     for f in filters:
         can_id, mask = int(f["can_id"]), int(f["can_mask"])
         ext = f.get("extended")
-        if mask & _ALL_EXT == _ALL_EXT:
-            cid = can_id & _ALL_EXT
+        if mask & ID_MASK == ID_MASK:
+            cid = can_id & ID_MASK
             if ext is None:
                 if cid <= _ALL_STD:
                     keys.add(cid)
-                keys.add(cid | _EXT)
+                keys.add(cid | EXTENDED_KEY)
             elif ext:
-                keys.add(cid | _EXT)
+                keys.add(cid | EXTENDED_KEY)
             elif cid <= _ALL_STD:
                 keys.add(cid)
         elif ext is False and mask & _ALL_STD == _ALL_STD and can_id & ~_ALL_STD & mask == 0:
@@ -132,22 +132,6 @@ def _copy(msg: Message, timestamp: float, channel: Any, is_rx: bool) -> Message:
     m.is_rx = is_rx
     m.bitrate_switch = msg.bitrate_switch
     m.error_state_indicator = msg.error_state_indicator
-    return m
-
-
-def _frame(key: int, data: bytes) -> Message:
-    """The classic data frame of a batch entry ``(key, data)`` (built here, not with
-    ``exokit_drivers.can_transport.data_frame``: the simulator imports no driver code)."""
-    m = _new_message(Message)
-    m.timestamp = 0.0
-    m.arbitration_id = key & _ALL_EXT
-    m.is_extended_id = bool(key & _EXT)
-    m.is_remote_frame = m.is_error_frame = m.is_fd = False
-    m.bitrate_switch = m.error_state_indicator = False
-    m.is_rx = False
-    m.channel = None
-    m.data = bytearray(data)
-    m.dlc = len(data)
     return m
 
 
@@ -326,7 +310,7 @@ class SimBus(BusABC):
         now = ch.now
         name = ch.name
         own = self.receive_own_messages
-        key = msg.arbitration_id | _EXT if msg.is_extended_id else msg.arbitration_id
+        key = msg.arbitration_id | EXTENDED_KEY if msg.is_extended_id else msg.arbitration_id
         delivered = 0
         for bus in ch.buses:
             if bus is self and not own:
@@ -372,7 +356,7 @@ class SimBus(BusABC):
         ch = self.sim_channel
         if ch.bus_off:
             raise CanOperationError(
-                f"{self.channel_info}: bus-off, frame 0x{frames[0][0] & _ALL_EXT:X} not sent"
+                f"{self.channel_info}: bus-off, frame 0x{frames[0][0] & ID_MASK:X} not sent"
                 if frames
                 else f"{self.channel_info}: bus-off"
             )
@@ -380,7 +364,7 @@ class SimBus(BusABC):
             return
         if ch._listeners or self.receive_own_messages:
             for key, data in frames:  # receivers that need messages: the per-frame path
-                self.send(_frame(key, data))
+                self.send(key_message(key, data, is_rx=False))
             return
         now = ch.now
         name = ch.name
@@ -398,7 +382,7 @@ class SimBus(BusABC):
                     fn(mine, now, name)
                 continue
             for key, data in frames:  # this bus gets what send() would give it
-                msg = _frame(key, data)
+                msg = key_message(key, data, is_rx=False)
                 if acc is not None:
                     if key not in acc:
                         continue
