@@ -382,13 +382,12 @@ class SimBus(BusABC):
                     fn(mine, now, name)
                 continue
             for key, data in frames:  # this bus gets what send() would give it
-                msg = key_message(key, data, is_rx=False)
-                if acc is not None:
-                    if key not in acc:
-                        continue
-                elif bus._filters is not None and not bus._matches_filters(msg):
+                if acc is not None and key not in acc:
                     continue
-                bus._deliver(_copy(msg, now, name, True))
+                msg = key_message(key, data, now, name)
+                if acc is None and bus._filters is not None and not bus._matches_filters(msg):
+                    continue
+                bus._deliver(msg)
                 delivered += 1
         n = len(frames)
         self.tx_count += n
